@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Sets up the virtual environment (outside the clone, rebuilt when pyproject.toml
+# changes) and runs the project's two jobs:
+#   ./dev.sh repro [--profile NAME]   the DVC pipeline (default profile: params.yaml)
+#   ./dev.sh test                     the test suite, then the whole pipeline on the ci profile
+#   ./dev.sh shell                    a shell inside the environment
+set -euo pipefail
+cd "$(dirname "$0")"
+
+VENV="${SEEPP_VENV:-$HOME/.cache/seepp/venv}"
+PYTHON="${SEEPP_PYTHON:-python3}"
+export HF_HUB_OFFLINE=1 MLFLOW_DISABLE_TELEMETRY=true DO_NOT_TRACK=true DVC_NO_ANALYTICS=1
+
+stamp="$(sha256sum pyproject.toml | cut -d' ' -f1)"
+if [ "$(cat "$VENV/.pyproject.sha256" 2>/dev/null)" != "$stamp" ]; then
+    echo "dev.sh: building $VENV (pyproject.toml changed or venv missing)" >&2
+    rm -rf "$VENV"
+    "$PYTHON" -m venv "$VENV"
+    # grep: this machine's pip config names find-links folders that may not exist
+    "$VENV/bin/pip" install --quiet --upgrade pip 'setuptools>=77' 2>&1 | grep -v '^WARNING: Location' >&2 || true
+    "$VENV/bin/pip" install --quiet -e '.[dev]' 2>&1 | grep -v '^WARNING: Location' >&2 || true
+    "$VENV/bin/python" -c 'import seepp, pybullet, dvc' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
+    echo "$stamp" > "$VENV/.pyproject.sha256"
+fi
+# The venv outlives clones: point its editable install at this one (no dependency work).
+if [ "$("$VENV/bin/python" -c 'import seepp, os; print(os.path.dirname(os.path.dirname(seepp.__file__)))' 2>/dev/null)" != "$PWD" ]; then
+    "$VENV/bin/pip" install --quiet --no-deps --no-build-isolation -e . 2>&1 | grep -v '^WARNING: Location' >&2 || true
+fi
+export PATH="$VENV/bin:$PATH"
+
+case "${1:-}" in
+    repro) shift; seepp repro "$@" ;;
+    test) shift; pytest -q "$@" && seepp repro --profile ci ;;
+    shell) exec "${SHELL:-bash}" ;;
+    *) echo "usage: ./dev.sh repro [--profile NAME] | test [PYTEST ARGS] | shell" >&2; exit 2 ;;
+esac

@@ -1,0 +1,32 @@
+stages:
+  render:
+    cmd: python stages/render.py
+    deps:
+      - stages/render.py
+      - seepp/sim
+      - seepp/language
+      - seepp/data/words.py
+      - seepp/data/schemas.py
+      - seepp/config.py
+    params:
+      - seed
+      - data
+      - render
+    outs:
+      - data/raw
+  manifest:
+    cmd: python stages/manifest.py
+    deps:
+      - stages/manifest.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/config.py
+      - data/raw
+    params:
+      - seed
+      - data
+    outs:
+      - data/manifests
+    metrics:
+      - metrics/data.json:
+          cache: false

@@ -1,0 +1,8 @@
+# The whole pipeline in minutes, for CI: `seepp repro --profile ci`.
+data:
+  n_videos: 24
+  n_words: 20
+render:
+  image_size: 64
+  frames_per_action: 3
+  videos_per_shard: 6

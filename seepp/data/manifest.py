@@ -1,0 +1,147 @@
+"""The `manifest` stage: raw shards -> videos.parquet and frames.parquet, with splits.
+
+Splits (DESIGN.md, "Splits"):
+- random: videos shuffled; a `random_test_fraction` share of them is the test side.
+- unseen: a video is on the test side exactly when its word holds an unseen letter;
+  render kept those letters out of every other scene, distractors included.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from seepp.config import DataParams
+from seepp.data import schemas
+from seepp.errors import SeeppError
+from seepp.files import file_sha256
+from seepp.sim.render import INDEX_FILE
+
+VIDEOS_FILE, FRAMES_FILE = "videos.parquet", "frames.parquet"
+_SPLIT_SALT = 2
+
+
+def _shard_paths(raw_dir: Path) -> tuple[dict, list[tuple[Path, Path]]]:
+    index_path = raw_dir / INDEX_FILE
+    try:
+        index = json.loads(index_path.read_text())
+    except FileNotFoundError:
+        raise SeeppError(f"{index_path} is missing: run the render stage (dvc repro render)") from None
+    except json.JSONDecodeError:
+        raise SeeppError(f"{index_path} is corrupt: rerun the render stage") from None
+    pairs = []
+    for shard in index["shards"]:
+        paths = []
+        for kind in ("videos", "frames"):
+            entry = shard["files"][kind]
+            path = raw_dir / entry["file"]
+            if not path.is_file():
+                raise SeeppError(f"missing shard {path}: rerun the render stage")
+            if file_sha256(path) != entry["sha256"]:
+                raise SeeppError(f"corrupt shard {path}: its checksum differs from {index_path}")
+            paths.append(path)
+        pairs.append(tuple(paths))
+    return index, pairs
+
+
+def _read(path: Path, schema: pa.Schema) -> pa.Table:
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as error:
+        raise SeeppError(f"corrupt shard {path}: {error}") from None
+    schemas.check_schema(table, schema, str(path))
+    return table
+
+
+def assign_splits(words: list[str], data: DataParams) -> tuple[list[str], list[str]]:
+    """(split_random, split_unseen) for videos spelling `words`, in order."""
+    n = len(words)
+    n_test = min(n - 1, max(1, round(n * data.random_test_fraction))) if n > 1 else 0
+    test = set(np.random.default_rng([data.seed, _SPLIT_SALT]).permutation(n)[:n_test].tolist())
+    split_random = ["test" if i in test else "train" for i in range(n)]
+    unseen = set(data.unseen_letters)
+    split_unseen = ["test" if unseen & set(word) else "train" for word in words]
+    return split_random, split_unseen
+
+
+def _frame_digest(frames: pa.Table, digest) -> None:
+    """Fold the frames' content (PNG bytes by their hash) into `digest`, row by row."""
+    columns = frames.to_pydict()
+    for i in range(frames.num_rows):
+        row = {k: columns[k][i] for k in columns if k != "image_png"}
+        row["image_sha256"] = hashlib.sha256(columns["image_png"][i]).hexdigest()
+        digest.update(json.dumps(row, sort_keys=True).encode())
+
+
+def build_manifest(params: dict, raw_dir: Path, out_dir: Path) -> dict:
+    """Write the manifests; return the dataset's metrics (metrics/data.json)."""
+    data = DataParams.from_params(params)
+    raw_dir, out_dir = Path(raw_dir), Path(out_dir)
+    index, pairs = _shard_paths(raw_dir)
+    if index.get("unseen_letters") != list(data.unseen_letters):
+        raise SeeppError(f"{raw_dir} was rendered with unseen letters {index.get('unseen_letters')}, "
+                         f"params say {list(data.unseen_letters)}: rerun the render stage")
+    tmp = out_dir.with_name(out_dir.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    digest = hashlib.sha256()
+    n_frames = n_keyframes = 0
+    video_tables = []
+    with pq.ParquetWriter(tmp / FRAMES_FILE, schemas.FRAMES) as writer:
+        for videos_path, frames_path in pairs:
+            video_tables.append(_read(videos_path, schemas.RAW_VIDEOS))
+            frames = _read(frames_path, schemas.FRAMES)
+            writer.write_table(frames)
+            _frame_digest(frames, digest)
+            n_frames += frames.num_rows
+            n_keyframes += frames.num_rows - frames["keyframe_index"].null_count
+    videos = pa.concat_tables(video_tables)
+    words = videos["word"].to_pylist()
+    split_random, split_unseen = assign_splits(words, data)
+    videos = videos.append_column("split_random", pa.array(split_random, pa.string()))
+    videos = videos.append_column("split_unseen", pa.array(split_unseen, pa.string()))
+    schemas.check_schema(videos, schemas.VIDEOS, "videos manifest")
+    pq.write_table(videos, tmp / VIDEOS_FILE)
+    digest.update(json.dumps(videos.to_pylist(), sort_keys=True).encode())
+
+    splits = {}
+    for name, sides in (("random", split_random), ("unseen", split_unseen)):
+        splits[name] = {
+            side: {"videos": sides.count(side), "words": len({w for w, s in zip(words, sides) if s == side})}
+            for side in ("train", "test")
+        }
+    shutil.rmtree(out_dir, ignore_errors=True)
+    os.replace(tmp, out_dir)
+    return {
+        "videos": videos.num_rows,
+        "frames": n_frames,
+        "keyframes": n_keyframes,
+        "words": len(set(words)),
+        "rejected_episodes": index["rejected_episodes"],
+        "image_size": index["image_size"],
+        "splits": splits,
+        "content_hash": digest.hexdigest(),
+    }
+
+
+def read_videos(manifest_dir: Path) -> pa.Table:
+    path = Path(manifest_dir) / VIDEOS_FILE
+    if not path.is_file():
+        raise SeeppError(f"{path} is missing: run the manifest stage (dvc repro manifest)")
+    return pq.read_table(path)
+
+
+def read_frames(manifest_dir: Path, video_id: str | None = None) -> pa.Table:
+    """Frames, all or one video's, in frame order."""
+    path = Path(manifest_dir) / FRAMES_FILE
+    if not path.is_file():
+        raise SeeppError(f"{path} is missing: run the manifest stage (dvc repro manifest)")
+    filters = [("video_id", "=", video_id)] if video_id is not None else None
+    return pq.read_table(path, filters=filters)

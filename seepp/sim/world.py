@@ -1,0 +1,195 @@
+"""The pybullet world: table, board, Franka Panda arm, letters, camera.
+
+Kinematic simulation: the arm follows IK solutions (joint states are set, not driven by
+motors), a grasped letter rides rigidly on the suction point, and a released letter
+rests flat where it was let go. Every pose the dataset reports is read back from
+pybullet, so a bad IK solution or a missed grasp shows up as a wrong board.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sys
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@contextmanager
+def _c_output_silenced():
+    """pybullet's C code prints banners ("pybullet build time", "argv[0]=") to the process's
+    stdout and stderr, where they would corrupt --json output and one-line errors."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = {fd: os.dup(fd) for fd in (1, 2)}
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in saved:
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers when not on a terminal
+        for fd, copy in saved.items():
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+with _c_output_silenced():
+    import pybullet
+import pybullet_data  # noqa: E402
+from pybullet_utils.bullet_client import BulletClient  # noqa: E402
+
+from seepp.language.grammar import N_SLOTS, Obj  # noqa: E402
+from seepp.sim.glyphs import glyph_mesh_path  # noqa: E402
+
+# Geometry, metres. The board sits next to the robot, the letters in front of it.
+LETTER_HEIGHT = 0.105  # cap height: >= 8 px at 64x64 from the camera below
+LETTER_THICKNESS = 0.015
+SLOT_PITCH = 0.135
+BOARD_SIZE = (N_SLOTS * SLOT_PITCH + 0.04, 0.15, 0.01)  # along the slots, across, thick
+BOARD_CENTER = (0.40, 0.0)
+SCATTER_X = (0.50, 0.72)  # where off-board letter centres may lie
+SCATTER_Y = (-0.31, 0.31)
+HOVER_Z = 0.22
+
+RGB = {
+    "red": (0.90, 0.10, 0.10),
+    "green": (0.10, 0.72, 0.20),
+    "blue": (0.15, 0.30, 0.95),
+    "yellow": (0.98, 0.85, 0.10),
+    "purple": (0.60, 0.20, 0.80),
+    "orange": (1.00, 0.50, 0.05),
+}
+TABLE_RGBA = (0.82, 0.71, 0.55, 1.0)
+BOARD_RGBA = (0.20, 0.22, 0.25, 1.0)
+SLOT_LINE_RGBA = (0.55, 0.57, 0.60, 1.0)
+
+# Near-top-down camera, image "up" toward the robot, so the board reads left to right.
+CAMERA_EYE = (0.78, 0.0, 1.40)
+CAMERA_TARGET = (0.50, 0.0, 0.0)
+CAMERA_UP = (-1.0, 0.0, 0.0)
+CAMERA_FOV = 32.0
+LIGHT_DIRECTION = (0.5, 0.3, 1.0)
+
+PANDA_URDF = "franka_panda/panda.urdf"
+PANDA_ARM_JOINTS = 7
+PANDA_SUCTION_LINK = 11  # panda_grasptarget, between the fingers
+PANDA_HOME = (0.0, -0.6, 0.0, -2.4, 0.0, 1.9, 0.785)
+_PANDA_LOWER = (-2.9, -1.76, -2.9, -3.07, -2.9, -0.0175, -2.9)
+_PANDA_UPPER = (2.9, 1.76, 2.9, -0.0698, 2.9, 3.75, 2.9)
+_PANDA_RANGE = tuple(u - lo for lo, u in zip(_PANDA_LOWER, _PANDA_UPPER))
+
+
+def board_yaw(yaw_offset: float) -> float:
+    """World yaw of the board (and of an upright letter on it): slots run along world +y."""
+    return math.pi / 2 + yaw_offset
+
+
+def slot_center(board_x: float, board_y: float, yaw: float, slot: int) -> tuple[float, float]:
+    along = (slot - (N_SLOTS - 1) / 2) * SLOT_PITCH
+    return board_x + along * math.cos(yaw), board_y + along * math.sin(yaw)
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    x: float
+    y: float
+    yaw: float
+
+
+class World:
+    """One pybullet client in DIRECT mode (TinyRenderer, no display, no GPU)."""
+
+    def __init__(self, image_size: int):
+        self.image_size = image_size
+        with _c_output_silenced():
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.view = self.client.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)
+        self.projection = self.client.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)
+        self.letters: list[int] = []
+
+    def close(self):
+        self.client.disconnect()
+
+    # --- building a scene -------------------------------------------------------------
+    def _box(self, half_extents, position, rgba, yaw=0.0) -> int:
+        c = self.client
+        visual = c.createVisualShape(c.GEOM_BOX, halfExtents=half_extents, rgbaColor=rgba)
+        return c.createMultiBody(0, -1, visual, position, c.getQuaternionFromEuler((0, 0, yaw)))
+
+    def build(self, board: Pose2D, objects: list[tuple[Obj, Pose2D]]):
+        """A fresh scene: everything from the previous one is removed."""
+        c = self.client
+        c.resetSimulation()
+        self._box((0.7, 0.7, 0.02), (0.45, 0.0, -0.02), TABLE_RGBA)
+        self.board = board
+        length, depth, thick = BOARD_SIZE
+        self._box((length / 2, depth / 2, thick / 2), (board.x, board.y, thick / 2), BOARD_RGBA, board.yaw)
+        for k in range(N_SLOTS + 1):  # dividers between slots, painted on the board
+            along = (k - N_SLOTS / 2) * SLOT_PITCH
+            x, y = board.x + along * math.cos(board.yaw), board.y + along * math.sin(board.yaw)
+            self._box((0.002, depth / 2 - 0.01, 0.0005), (x, y, thick + 0.0005), SLOT_LINE_RGBA, board.yaw)
+        self.robot = c.loadURDF(PANDA_URDF, (0, 0, 0), useFixedBase=True)
+        self.set_arm(PANDA_HOME)
+        self.letters = []
+        for obj, pose in objects:
+            mesh = str(glyph_mesh_path(obj.letter, LETTER_HEIGHT, LETTER_THICKNESS))
+            visual = c.createVisualShape(c.GEOM_MESH, fileName=mesh, rgbaColor=(*RGB[obj.color], 1.0))
+            body = c.createMultiBody(0, -1, visual, (pose.x, pose.y, 0.0), c.getQuaternionFromEuler((0, 0, pose.yaw)))
+            self.letters.append(body)
+
+    # --- the arm ----------------------------------------------------------------------
+    def set_arm(self, joints):
+        for j, q in enumerate(joints):
+            self.client.resetJointState(self.robot, j, q)
+
+    def arm_joints(self) -> tuple[float, ...]:
+        return tuple(s[0] for s in self.client.getJointStates(self.robot, range(PANDA_ARM_JOINTS)))
+
+    def suction_pose(self) -> tuple[tuple, tuple]:
+        state = self.client.getLinkState(self.robot, PANDA_SUCTION_LINK, computeForwardKinematics=True)
+        return state[4], state[5]
+
+    def move_suction(self, position, yaw: float):
+        """Solve IK from the current configuration (so motion stays continuous) and go there."""
+        c = self.client
+        orientation = c.getQuaternionFromEuler((math.pi, 0.0, yaw))
+        q = c.calculateInverseKinematics(
+            self.robot, PANDA_SUCTION_LINK, position, orientation,
+            _PANDA_LOWER, _PANDA_UPPER, _PANDA_RANGE, self.arm_joints(),
+            maxNumIterations=100, residualThreshold=1e-5,
+        )
+        self.set_arm(q[:PANDA_ARM_JOINTS])
+
+    # --- letters ----------------------------------------------------------------------
+    def letter_pose(self, index: int) -> tuple[tuple, tuple]:
+        return self.client.getBasePositionAndOrientation(self.letters[index])
+
+    def set_letter_pose(self, index: int, position, orientation):
+        self.client.resetBasePositionAndOrientation(self.letters[index], position, orientation)
+
+    def letter_yaw(self, index: int) -> float:
+        return self.client.getEulerFromQuaternion(self.letter_pose(index)[1])[2]
+
+    # --- the camera -------------------------------------------------------------------
+    def _camera(self):
+        n = self.image_size
+        return self.client.getCameraImage(
+            n, n, self.view, self.projection, renderer=pybullet.ER_TINY_RENDERER,
+            lightDirection=LIGHT_DIRECTION, shadow=0,
+        )
+
+    def render(self) -> np.ndarray:
+        """An RGB uint8 image, image_size square."""
+        n = self.image_size
+        return np.asarray(self._camera()[2], dtype=np.uint8).reshape(n, n, 4)[:, :, :3].copy()
+
+    def segmentation(self) -> np.ndarray:
+        """The pybullet body id seen at each pixel (-1: background), for the same camera."""
+        n = self.image_size
+        return np.asarray(self._camera()[4]).reshape(n, n) & ((1 << 24) - 1)

@@ -1,0 +1,40 @@
+"""Looking at the dataset: a keyframe strip with the plan as captions, a GIF of the frames."""
+
+from __future__ import annotations
+
+import io
+import textwrap
+from pathlib import Path
+
+import matplotlib
+import pyarrow as pa
+from PIL import Image, ImageDraw, ImageFont
+
+_FONT_FILE = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+
+
+def decode_png(data: bytes) -> Image.Image:
+    return Image.open(io.BytesIO(data)).convert("RGB")
+
+
+def keyframe_strip(video: dict, frames: pa.Table, tile: int = 192) -> Image.Image:
+    """The 5 keyframes side by side; under each, the instruction that led to it."""
+    keyframes = sorted((row for row in frames.to_pylist() if row["keyframe_index"] is not None),
+                       key=lambda row: row["keyframe_index"])
+    captions = [f"{video['video_id']}: {video['task']}"] + list(video["plan"])
+    font = ImageFont.truetype(str(_FONT_FILE), max(10, tile // 16))
+    line_height = font.size + 3
+    wrapped = [textwrap.wrap(text, width=max(12, int(tile / (font.size * 0.55)))) for text in captions]
+    caption_height = line_height * max(len(lines) for lines in wrapped) + 8
+    strip = Image.new("RGB", (tile * len(keyframes), tile + caption_height), "white")
+    draw = ImageDraw.Draw(strip)
+    for k, row in enumerate(keyframes):
+        strip.paste(decode_png(row["image_png"]).resize((tile, tile), Image.NEAREST), (k * tile, 0))
+        for j, line in enumerate(wrapped[k]):
+            draw.text((k * tile + 4, tile + 4 + j * line_height), line, fill="black", font=font)
+    return strip
+
+
+def frames_gif(frames: pa.Table, path: Path, tile: int = 192, ms_per_frame: int = 120) -> None:
+    images = [decode_png(png).resize((tile, tile), Image.NEAREST) for png in frames["image_png"].to_pylist()]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)

@@ -1,0 +1,14 @@
+"""DVC stage `render`: params (seed, data, render) -> data/raw (sharded episodes)."""
+
+from seepp.config import RAW_DIR, load_params
+from seepp.errors import run_or_exit
+from seepp.sim.render import render_dataset
+
+
+def main():
+    index = render_dataset(load_params(), RAW_DIR)
+    print(f"rendered {index['videos']} videos, {index['frames']} frames, {index['rejected_episodes']} rejected episodes")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)

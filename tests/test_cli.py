@@ -1,0 +1,103 @@
+"""The `seepp` command as a user runs it: real subprocesses, real exit codes."""
+
+import copy
+import json
+import subprocess
+import sys
+
+import pytest
+import yaml
+from PIL import Image
+
+from tests.conftest import REPO
+
+
+def seepp(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "seepp.cli", *args], capture_output=True, text=True,
+                          cwd=cwd or REPO, timeout=120)
+
+
+def assert_one_clean_line(result, *fragments):
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert "Traceback" not in result.stderr + result.stdout
+    for fragment in fragments:
+        assert fragment in lines[0]
+
+
+def write_params(tmp_path, params):
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+@pytest.mark.parametrize("change, fragment", [
+    (lambda p: p["data"].update(colors=["red", "magenta"]), "unknown colors ['magenta']"),
+    (lambda p: p["data"].update(n_videos=0), "n_videos must be positive"),
+    (lambda p: p["data"].update(unseen_letters=["F", "J", "Q"]), "4 distinct capital letters"),
+    (lambda p: p["data"].update(unseen_letters=["F", "J", "Q", "Q"]), "4 distinct capital letters"),
+    (lambda p: p["data"].update(unseen_letters=["F", "J", "Q", "7"]), "4 distinct capital letters"),
+    (lambda p: p["data"].update(n_words=4400, n_videos=5000), "needs"),
+    (lambda p: p["render"].update(image_size=0), "image_size"),
+])
+def test_bad_params_fail_cleanly_and_write_nothing(tmp_path, tiny_params, change, fragment):
+    params = copy.deepcopy(tiny_params)
+    change(params)
+    out = tmp_path / "raw"
+    result = seepp("render", "--params", str(write_params(tmp_path, params)), "--out", str(out), "--quiet")
+    assert_one_clean_line(result, fragment)
+    assert not out.exists() and not (tmp_path / "raw.partial").exists()
+
+
+def test_word_list_with_a_bad_entry_is_named(tmp_path, tiny_params):
+    words = tmp_path / "words.txt"
+    words.write_text("mate\nbook\nhouses\nlamp\n")
+    tiny_params["data"]["word_list"] = str(words)
+    result = seepp("render", "--params", str(write_params(tmp_path, tiny_params)), "--out", str(tmp_path / "raw"))
+    assert_one_clean_line(result, "words.txt:3", "houses")
+
+
+def test_more_words_than_the_list_holds(tmp_path, tiny_params):
+    words = tmp_path / "words.txt"
+    words.write_text("MATE\nBOOK\nFROG\nLAMP\n")
+    tiny_params["data"].update(word_list=str(words), n_words=5, n_videos=6)
+    result = seepp("render", "--params", str(write_params(tmp_path, tiny_params)), "--out", str(tmp_path / "raw"))
+    assert_one_clean_line(result, "n_words=5")
+    assert not (tmp_path / "raw").exists()
+
+
+def test_render_manifest_show_end_to_end(tmp_path, tiny_params):
+    params = str(write_params(tmp_path, tiny_params))
+    raw, manifests, metrics = tmp_path / "raw", tmp_path / "manifests", tmp_path / "data.json"
+    result = seepp("render", "--params", params, "--out", str(raw), "--workers", "2", "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert "6 videos" in result.stdout
+    result = seepp("manifest", "--params", params, "--raw", str(raw), "--out", str(manifests),
+                   "--metrics", str(metrics))
+    assert result.returncode == 0, result.stderr
+    assert json.loads(metrics.read_text())["videos"] == 6
+
+    strip = tmp_path / "strip.png"
+    result = seepp("show", "v00002", "--manifests", str(manifests), "--out", str(strip), "--tile", "96")
+    assert result.returncode == 0, result.stderr
+    image = Image.open(strip)
+    assert image.width == 5 * 96 and image.height > 96
+    gif = Image.open(strip.with_suffix(".gif"))
+    assert gif.n_frames == 1 + 4 * 2
+
+    assert_one_clean_line(seepp("show", "v99999", "--manifests", str(manifests)), "no video 'v99999'")
+
+
+def test_unknown_profile(tmp_path):
+    assert_one_clean_line(seepp("repro", "--profile", "nope"), "no profile 'nope'", "ci")
+
+
+def test_bench_render_reports_both_modes(tmp_path, tiny_params):
+    result = seepp("bench", "render", "--params", str(write_params(tmp_path, tiny_params)), "--videos", "1",
+                   "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [r["mode"] for r in rows] == ["keyframe", "dense"]
+    assert rows[0]["frames"] == 5 and rows[1]["frames"] == 1 + 4 * 2
+    assert all(r["frames_per_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)

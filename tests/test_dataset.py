@@ -1,0 +1,106 @@
+"""The render and manifest stages on a tiny real dataset."""
+
+import json
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from seepp.data import schemas
+from seepp.data.manifest import FRAMES_FILE, VIDEOS_FILE, build_manifest
+from seepp.errors import SeeppError
+from seepp.sim.render import INDEX_FILE, render_dataset
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory, default_params):
+    """The same tiny dataset rendered with 1 and with 2 workers."""
+    import copy
+
+    params = copy.deepcopy(default_params)
+    params["data"].update(n_videos=8, n_words=7)
+    params["render"].update(image_size=64, frames_per_action=2, videos_per_shard=3)
+    root = tmp_path_factory.mktemp("dataset")
+    out = {}
+    for workers in (1, 2):
+        raw, manifests = root / f"raw{workers}", root / f"manifests{workers}"
+        index = render_dataset(params, raw, workers=workers, show_progress=False)
+        metrics = build_manifest(params, raw, manifests)
+        out[workers] = {"raw": raw, "manifests": manifests, "index": index, "metrics": metrics}
+    out["params"] = params
+    return out
+
+
+def test_output_is_identical_for_1_and_2_workers(dataset):
+    one, two = dataset[1], dataset[2]
+    assert one["metrics"]["content_hash"] == two["metrics"]["content_hash"]
+    assert [s["files"] for s in one["index"]["shards"]] == [s["files"] for s in two["index"]["shards"]]
+    assert len(one["index"]["shards"]) == 3
+
+
+def test_manifests_hold_every_video_and_frame(dataset):
+    metrics, manifests = dataset[1]["metrics"], dataset[1]["manifests"]
+    videos = pq.read_table(manifests / VIDEOS_FILE)
+    frames = pq.read_table(manifests / FRAMES_FILE)
+    assert videos.schema.equals(schemas.VIDEOS) and frames.schema.equals(schemas.FRAMES)
+    assert metrics["videos"] == videos.num_rows == 8
+    assert metrics["words"] == len(set(videos["word"].to_pylist())) == 7
+    assert metrics["frames"] == frames.num_rows == 8 * (1 + 4 * 2)
+    assert metrics["keyframes"] == 8 * 5
+    for video in videos.to_pylist():
+        assert video["task"] == f"Spell the word {video['word']}"
+        assert len(video["objects"]) == 6 and len(video["plan"]) == len(video["plan_csm"]) == 4
+        assert {(o["color"], o["letter"]) for o in video["objects"]} >= {
+            tuple(c["object"].split()) for c in video["plan_csm"]}
+    last = frames.filter(pa.compute.equal(frames["keyframe_index"], 4)).to_pylist()
+    words = dict(zip(videos["video_id"].to_pylist(), videos["word"].to_pylist()))
+    for frame in last:
+        assert "".join(slot["letter"] for slot in frame["board"]) == words[frame["video_id"]]
+
+
+def test_split_invariants(dataset):
+    videos = pq.read_table(dataset[1]["manifests"] / VIDEOS_FILE).to_pylist()
+    unseen = set(dataset["params"]["data"]["unseen_letters"])
+    train_unseen = [v for v in videos if v["split_unseen"] == "train"]
+    test_unseen = [v for v in videos if v["split_unseen"] == "test"]
+    assert train_unseen and test_unseen
+    for video in train_unseen:
+        assert not unseen & {o["letter"] for o in video["objects"]}, video["video_id"]
+    for video in test_unseen:
+        assert unseen & set(video["word"])
+    train = {v["video_id"] for v in videos if v["split_random"] == "train"}
+    test = {v["video_id"] for v in videos if v["split_random"] == "test"}
+    assert train and test and not train & test and len(train | test) == len(videos)
+    split = dataset[1]["metrics"]["splits"]
+    assert split["random"]["test"]["videos"] == len(test)
+    assert split["unseen"]["test"]["videos"] == len(test_unseen)
+
+
+def test_schema_round_trip(tmp_path):
+    row = {"video_id": "v00000", "frame_index": 0, "keyframe_index": None, "action_index": 2,
+           "action": "Pick and place the red A on the leftmost quarter of the board", "image_png": b"\x89PNG",
+           "board": [{"letter": "A", "color": "red"}] + [{"letter": None, "color": None}] * 3}
+    pq.write_table(pa.Table.from_pylist([row], schema=schemas.FRAMES), tmp_path / "f.parquet")
+    table = pq.read_table(tmp_path / "f.parquet")
+    schemas.check_schema(table, schemas.FRAMES, "frames")
+    assert table.to_pylist() == [row]
+    with pytest.raises(SeeppError, match="schema"):
+        schemas.check_schema(table.drop(["board"]), schemas.FRAMES, "frames")
+
+
+def test_missing_or_corrupt_shard_is_named(dataset, tmp_path):
+    import shutil
+
+    raw = tmp_path / "raw"
+    shutil.copytree(dataset[1]["raw"], raw)
+    index = json.loads((raw / INDEX_FILE).read_text())
+    victim = raw / index["shards"][1]["files"]["frames"]["file"]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    with pytest.raises(SeeppError, match=f"corrupt shard .*{victim.name}"):
+        build_manifest(dataset["params"], raw, tmp_path / "manifests")
+    victim.unlink()
+    with pytest.raises(SeeppError, match=f"missing shard .*{victim.name}"):
+        build_manifest(dataset["params"], raw, tmp_path / "manifests")
+    assert not (tmp_path / "manifests").exists()

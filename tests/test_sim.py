@@ -1,0 +1,145 @@
+"""Real pybullet scenes: what the simulator holds after the scripted policy has run."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.ndimage import binary_dilation
+
+from seepp.config import DataParams, RenderParams
+from seepp.language.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.sim import render as render_module
+from seepp.sim.episode import EpisodeFailed, board_state, run_episode
+from seepp.sim.policy import plan_actions, sample_order
+from seepp.sim.render import VideoJob, render_video
+from seepp.sim.scene import Placement, Scene, board_footprint, footprint, sample_scene
+from seepp.sim.world import Pose2D
+
+UNSEEN = frozenset("FJQX")
+
+
+def episode_for(world, word, seed, frames_per_action=3):
+    rng = np.random.default_rng(seed)
+    scene = sample_scene(word, COLORS, UNSEEN, rng)
+    actions = plan_actions(scene.word_objects, sample_order(rng))
+    return scene, actions, run_episode(world, scene, actions, frames_per_action)
+
+
+def test_scene_objects_are_distinct_and_do_not_overlap():
+    for seed in range(20):
+        scene = sample_scene("BOOK", COLORS, UNSEEN, np.random.default_rng(seed))
+        objects = [p.obj for p in scene.placements]
+        assert len(objects) == len(set(objects)) == 6
+        assert set(scene.word_objects) <= set(objects)
+        assert "".join(o.letter for o in scene.word_objects) == "BOOK"
+        shapes = [footprint(p.obj, p.pose) for p in scene.placements] + [board_footprint(scene.board)]
+        for i in range(len(shapes)):
+            for j in range(i + 1, len(shapes)):
+                assert not shapes[i].intersects(shapes[j])
+        assert not UNSEEN & {o.letter for o in objects}  # BOOK has no unseen letter: neither do distractors
+
+
+def test_final_simulator_state_spells_the_word(world):
+    for seed, word in enumerate(["MATE", "BOOK", "JAZZ"]):
+        scene, actions, episode = episode_for(world, word, seed)
+        assert board_state(world, scene) == list(scene.word_objects)  # read back from pybullet's poses
+        assert [f.keyframe_index for f in episode.frames if f.keyframe_index is not None] == [0, 1, 2, 3, 4]
+        assert len(episode.frames) == 1 + 4 * 3
+        assert [f.action_index for f in episode.frames] == [None] + [k for k in range(4) for _ in range(3)]
+        assert episode.frames[0].board == [None] * N_SLOTS
+        assert sum(o is not None for o in episode.frames[-1].board) == 4
+
+
+def test_each_keyframe_board_matches_the_plan_so_far(world):
+    scene, actions, episode = episode_for(world, "LAMP", 3)
+    keyframes = [f for f in episode.frames if f.keyframe_index is not None]
+    placed = set()
+    for k, frame in enumerate(keyframes[1:]):
+        placed.add(actions[k].obj)
+        assert {o for o in frame.board if o} == placed
+
+
+def test_keyframes_differ_exactly_where_a_letter_moved(world):
+    scene, actions, episode = episode_for(world, "WORD", 5)
+    keyframes = [f.image for f in episode.frames if f.keyframe_index is not None]
+    final_poses = {i: world.letter_pose(i) for i in range(len(scene.placements))}
+    index = {p.obj: i for i, p in enumerate(scene.placements)}
+    for k, action in enumerate(actions):
+        moved = index[action.obj]
+        body = world.letters[moved]
+        # where the moved letter was (its initial pose) and where it went (its final pose)
+        world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+        before = world.segmentation() == body
+        world.set_letter_pose(moved, *final_poses[moved])
+        after = world.segmentation() == body
+        changed = np.any(keyframes[k] != keyframes[k + 1], axis=-1)
+        assert changed[before].mean() > 0.5 and changed[after].mean() > 0.5  # it left, and it arrived
+        allowed = binary_dilation(before | after, iterations=1)
+        assert not (changed & ~allowed).any(), f"action {k} changed pixels away from the moved letter"
+
+
+def test_frames_are_deterministic(world):
+    first = episode_for(world, "MATE", 11, frames_per_action=2)[2]
+    again = episode_for(world, "MATE", 11, frames_per_action=2)[2]
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(first.frames, again.frames))
+
+
+def test_unreachable_letter_fails_the_board_check(world):
+    scene = sample_scene("MATE", COLORS, UNSEEN, np.random.default_rng(0))
+    far = [Placement(p.obj, Pose2D(1.4, 0.5, 0.0)) if p.obj == scene.word_objects[0] else p for p in scene.placements]
+    unreachable = Scene(scene.word, scene.word_objects, tuple(far), scene.board)
+    actions = plan_actions(unreachable.word_objects, (0, 1, 2, 3))
+    with pytest.raises(EpisodeFailed, match="board reads"):
+        run_episode(world, unreachable, actions, 2)
+
+
+def test_failed_episodes_are_resampled_and_counted(world, tiny_params, monkeypatch):
+    real_sample = render_module.sample_scene
+    calls = []
+
+    def first_one_unreachable(word, colors, unseen, rng):
+        scene = real_sample(word, colors, unseen, rng)
+        calls.append(scene)
+        if len(calls) > 1:
+            return scene
+        moved = tuple(Placement(p.obj, Pose2D(1.4, -0.5, math.pi)) if i == 0 else p
+                      for i, p in enumerate(scene.placements))
+        return Scene(scene.word, scene.word_objects, moved, scene.board)
+
+    monkeypatch.setattr(render_module, "sample_scene", first_one_unreachable)
+    data, render = DataParams.from_params(tiny_params), RenderParams.from_params(tiny_params)
+    episode, rejected = render_video(world, VideoJob(0, "MATE"), data, render)
+    assert rejected == 1 and len(calls) == 2
+    assert episode.frames[-1].board == list(calls[1].word_objects)
+
+
+def test_board_letters_are_at_least_8_pixels_at_64(world):
+    scene, actions, episode = episode_for(world, "MWIO", 2, frames_per_action=1)
+    seg = world.segmentation()  # world is 64x64, final state: all four on the board
+    for obj in scene.word_objects:
+        body = world.letters[[p.obj for p in scene.placements].index(obj)]
+        rows, cols = np.nonzero(seg == body)
+        assert rows.max() - rows.min() + 1 >= 8, f"{obj.text} spans {rows.max() - rows.min() + 1} px"
+
+
+def test_board_reads_left_to_right_in_the_image(world):
+    scene, actions, episode = episode_for(world, "ABCD", 4, frames_per_action=1)
+    seg = world.segmentation()
+    columns = []
+    for obj in scene.word_objects:
+        body = world.letters[[p.obj for p in scene.placements].index(obj)]
+        columns.append(np.nonzero(seg == body)[1].mean())
+    assert columns == sorted(columns)
+
+
+def test_every_letter_in_view(world):
+    for seed in range(5):
+        scene = sample_scene("QUIZ", COLORS, UNSEEN, np.random.default_rng(seed))
+        world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+        seg = world.segmentation()
+        for body in world.letters:
+            rows, cols = np.nonzero(seg == body)
+            assert len(rows) > 10
+            assert rows.min() > 0 and cols.min() > 0 and rows.max() < 63 and cols.max() < 63
+
+
