@@ -104,3 +104,32 @@ def test_missing_or_corrupt_shard_is_named(dataset, tmp_path):
     with pytest.raises(SeeppError, match=f"missing shard .*{victim.name}"):
         build_manifest(dataset["params"], raw, tmp_path / "manifests")
     assert not (tmp_path / "manifests").exists()
+
+
+def test_a_failure_mid_render_leaves_nothing_behind(tmp_path, tiny_params, monkeypatch):
+    from seepp.sim import render as render_module
+
+    real_run = render_module.run_episode
+    calls = []
+
+    def fails_from_the_third_video(world, scene, *args, **kwargs):
+        calls.append(scene.word)
+        if len(calls) > 2:
+            raise render_module.EpisodeFailed("arm broke")
+        return real_run(world, scene, *args, **kwargs)
+
+    monkeypatch.setattr(render_module, "run_episode", fails_from_the_third_video)
+    out = tmp_path / "raw"
+    with pytest.raises(SeeppError, match="episodes in a row failed"):
+        render_dataset(tiny_params, out, workers=1, show_progress=False)
+    assert len(calls) > 2  # the first shard was written before the failure
+    assert not out.exists() and not (tmp_path / "raw.partial").exists()
+
+
+def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
+    from seepp.config import DataParams
+    from seepp.sim.render import plan_videos
+
+    tiny_params["data"]["colors"] = ["red"]
+    words = {job.word for job in plan_videos(DataParams.from_params(tiny_params))}
+    assert len(words) == 5 and all(len(set(w)) == 4 for w in words)

@@ -7,7 +7,7 @@ import pytest
 from scipy.ndimage import binary_dilation
 
 from seepp.config import DataParams, RenderParams
-from seepp.language.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.language.grammar import COLORS, N_SLOTS
 from seepp.sim import render as render_module
 from seepp.sim.episode import EpisodeFailed, board_state, run_episode
 from seepp.sim.policy import plan_actions, sample_order

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from seepp.language.grammar import N_SLOTS, Action, Obj, apply_action
+from seepp.language.grammar import N_SLOTS, Action, Obj, apply_action, board_word
 from seepp.sim.scene import Scene, board_footprint
 from seepp.sim.world import (
     BOARD_SIZE, HOVER_Z, LETTER_THICKNESS, PANDA_HOME, SLOT_PITCH, World, slot_center,
@@ -79,16 +79,46 @@ def board_state(world: World, scene: Scene, carried: int | None = None) -> list[
     return slots
 
 
-def _path(waypoints: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, float, int]]:
-    """Substeps (position, yaw, index of the waypoint reached) along straight segments."""
-    steps = []
+def _path(waypoints: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, float, int, float]]:
+    """Substeps along straight segments: (position, yaw, index of the waypoint reached
+    there or -1, cumulative travel), travel counting wrist turns as well as metres."""
+    steps, travel = [], 0.0
     for k in range(1, len(waypoints)):
         (p0, y0), (p1, y1) = waypoints[k - 1], waypoints[k]
         n = max(1, math.ceil(np.linalg.norm(p1 - p0) / _SUBSTEP))
+        step_travel = (np.linalg.norm(p1 - p0) + _YAW_WEIGHT * abs(y1 - y0)) / n
         for i in range(1, n + 1):
-            t = i / n
-            steps.append((p0 + t * (p1 - p0), y0 + t * (y1 - y0), k if i == n else -1))
+            travel += step_travel
+            steps.append((p0 + i / n * (p1 - p0), y0 + i / n * (y1 - y0), k if i == n else -1, travel))
     return steps
+
+
+def _frame_steps(travel: list[float], n_frames: int) -> dict[int, int]:
+    """Substep -> frame number: n_frames evenly spaced in travel, distinct, the last at the end."""
+    chosen, previous = {}, -1
+    for j in range(n_frames):
+        s = int(np.searchsorted(travel, travel[-1] * (j + 1) / n_frames - 1e-9))
+        previous = min(max(s, previous + 1), len(travel) - n_frames + j)
+        chosen[previous] = j
+    return chosen
+
+
+def _grasp(world: World, letter: int, tool) -> tuple | None:
+    """Suction: the letter's pose in the tool frame, or None if the cup missed its top."""
+    position, orientation = world.letter_pose(letter)
+    contact = np.array([position[0], position[1], position[2] + LETTER_THICKNESS])
+    if np.linalg.norm(np.array(tool[0]) - contact) >= GRASP_TOLERANCE:
+        return None
+    c = world.client
+    return c.multiplyTransforms(*c.invertTransform(*tool), position, orientation)
+
+
+def _release(world: World, letter: int, board_area) -> None:
+    """The letter drops flat onto whatever is under its centre: the board or the table."""
+    c = world.client
+    (x, y, _), orientation = world.letter_pose(letter)
+    rest_z = BOARD_SIZE[2] if board_area.contains(shapely.Point(x, y)) else 0.0
+    world.set_letter_pose(letter, (x, y, rest_z), c.getQuaternionFromEuler((0, 0, c.getEulerFromQuaternion(orientation)[2])))
 
 
 def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_action: int,
@@ -97,19 +127,16 @@ def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_ac
     the keyframe (only keyframes are rendered when dense is False)."""
     world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
     index = {p.obj: i for i, p in enumerate(scene.placements)}
-    c = world.client
     home_pos, home_orn = world.suction_pose()
     home_pos, home_yaw = np.array(home_pos), _yaw_of(world, home_orn)
-    board_top = BOARD_SIZE[2]
     board_area = board_footprint(scene.board)
     frames = [Frame(world.render(), None, 0, board_state(world, scene))]
     symbolic: list[Obj | None] = [None] * N_SLOTS
 
     for k, action in enumerate(actions):
         letter = index[action.obj]
-        after = apply_action(symbolic, action)
-        target = after.index(action.obj)
-        symbolic = after
+        symbolic = apply_action(symbolic, action)
+        target = symbolic.index(action.obj)
         (lx, ly, lz), _ = world.letter_pose(letter)
         sx, sy = slot_center(scene.board.x, scene.board.y, scene.board.yaw, target)
         turn = _wrap(scene.board.yaw - world.letter_yaw(letter))
@@ -122,42 +149,26 @@ def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_ac
             (np.array([lx, ly, top]), grasp_yaw),  # 2: grasp
             (np.array([lx, ly, HOVER_Z]), grasp_yaw),
             (np.array([sx, sy, HOVER_Z]), place_yaw),
-            (np.array([sx, sy, board_top + LETTER_THICKNESS]), place_yaw),  # 5: release
+            (np.array([sx, sy, BOARD_SIZE[2] + LETTER_THICKNESS]), place_yaw),  # 5: release
             (np.array([sx, sy, HOVER_Z]), place_yaw),
             (home_pos, home_yaw),
         ]
         steps = _path(waypoints)
-        length = np.cumsum([
-            np.linalg.norm(p - (steps[i - 1][0] if i else home_pos)) + _YAW_WEIGHT * abs(yaw - (steps[i - 1][1] if i else home_yaw))
-            for i, (p, yaw, _) in enumerate(steps)
-        ])
-        frame_steps = {}  # substep -> frame number within the action, evenly spaced in travel
-        previous = -1
-        for j in range(frames_per_action):
-            remaining = frames_per_action - 1 - j
-            s = int(np.searchsorted(length, length[-1] * (j + 1) / frames_per_action - 1e-9))
-            previous = min(max(s, previous + 1), len(steps) - 1 - remaining)
-            frame_steps[previous] = j
+        frame_steps = _frame_steps([travel for *_, travel in steps], frames_per_action)
 
         grip = None  # the letter's pose in the suction frame while carried
-        for s, (position, yaw, reached) in enumerate(steps):
+        for s, (position, yaw, reached, _) in enumerate(steps):
             if s == len(steps) - 1:
                 world.set_arm(PANDA_HOME)
             else:
                 world.move_suction(position, yaw)
             tool = world.suction_pose()
             if grip is not None:
-                world.set_letter_pose(letter, *c.multiplyTransforms(*tool, *grip))
+                world.set_letter_pose(letter, *world.client.multiplyTransforms(*tool, *grip))
             if reached == 2:
-                pos, orn = world.letter_pose(letter)
-                contact = np.array([pos[0], pos[1], pos[2] + LETTER_THICKNESS])
-                if np.linalg.norm(np.array(tool[0]) - contact) < GRASP_TOLERANCE:
-                    grip = c.multiplyTransforms(*c.invertTransform(*tool), pos, orn)
+                grip = _grasp(world, letter, tool)
             elif reached == 5 and grip is not None:
-                (x, y, _), orn = world.letter_pose(letter)
-                yaw_now = c.getEulerFromQuaternion(orn)[2]
-                rest_z = board_top if board_area.contains(shapely.Point(x, y)) else 0.0
-                world.set_letter_pose(letter, (x, y, rest_z), c.getQuaternionFromEuler((0, 0, yaw_now)))
+                _release(world, letter, board_area)
                 grip = None
             j = frame_steps.get(s)
             if j is not None and (dense or j == frames_per_action - 1):
@@ -167,6 +178,5 @@ def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_ac
 
     final = frames[-1].board
     if final != list(scene.word_objects):
-        spelled = "".join(o.letter if o else "." for o in final)
-        raise EpisodeFailed(f"board reads {spelled!r}, not {scene.word!r}")
+        raise EpisodeFailed(f"board reads {board_word(final)!r}, not {scene.word!r}")
     return Episode(scene, actions, frames)

@@ -53,6 +53,8 @@ def choose_words(words: list[str], data: DataParams, rng: np.random.Generator) -
     """n_words distinct words, of which a fixed share (the paper's 381 of 3368) holds an
     unseen letter, so the `unseen` split has the paper's proportions at any scale."""
     unseen = set(data.unseen_letters)
+    # a word needs a distinct color for each repeat of a letter (BOOK: two colors of O)
+    words = [w for w in words if max(w.count(ch) for ch in w) <= len(data.colors)]
     with_unseen = [w for w in words if unseen & set(w)]
     without = [w for w in words if not unseen & set(w)]
     n_unseen = max(1, round(data.n_words * data.unseen_word_fraction))
@@ -157,6 +159,25 @@ def default_workers() -> int:
     return int(os.environ.get("SEEPP_WORKERS") or len(os.sched_getaffinity(0)))
 
 
+def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: RenderParams, out_dir: Path,
+                   workers: int, show_progress: bool) -> list[dict]:
+    results = []
+    with progress_bar(f"render ({workers} workers)", total=sum(map(len, shards)), enabled=show_progress) as advance:
+        if workers == 1:
+            for k, shard_jobs in enumerate(shards):
+                results.append(render_shard(k, shard_jobs, data, render, out_dir))
+                advance(len(shard_jobs))
+            return results
+        # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = [pool.submit(render_shard, k, s, data, render, out_dir) for k, s in enumerate(shards)]
+            for future, shard_jobs in zip(futures, shards):
+                results.append(future.result())
+                advance(len(shard_jobs))
+    return results
+
+
 def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show_progress: bool = True) -> dict:
     data, render = DataParams.from_params(params), RenderParams.from_params(params)
     jobs = plan_videos(data)
@@ -166,20 +187,11 @@ def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show
     tmp = out_dir.with_name(out_dir.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    results = []
-    with progress_bar(f"render ({workers} workers)", total=len(jobs), enabled=show_progress) as advance:
-        if workers == 1:
-            for k, shard_jobs in enumerate(shards):
-                results.append(render_shard(k, shard_jobs, data, render, tmp))
-                advance(len(shard_jobs))
-        else:
-            # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = [pool.submit(render_shard, k, s, data, render, tmp) for k, s in enumerate(shards)]
-                for future, shard_jobs in zip(futures, shards):
-                    results.append(future.result())
-                    advance(len(shard_jobs))
+    try:
+        results = _render_shards(shards, data, render, tmp, workers, show_progress)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     index = {
         "videos": len(jobs),
         "frames": sum(r["frames"] for r in results),

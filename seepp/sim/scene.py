@@ -99,4 +99,4 @@ def _scatter(objects: list[Obj], board: Pose2D, rng: np.random.Generator) -> tup
                 break  # this object found no room: start the whole layout again
         if len(placements) == len(objects):
             return tuple(placements)
-    raise SeeppError("could not lay out the letters without overlap")  # pragma: no cover
+    raise SeeppError("could not lay out the letters without overlap")

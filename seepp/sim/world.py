@@ -192,4 +192,4 @@ class World:
     def segmentation(self) -> np.ndarray:
         """The pybullet body id seen at each pixel (-1: background), for the same camera."""
         n = self.image_size
-        return np.asarray(self._camera()[4]).reshape(n, n) & ((1 << 24) - 1)
+        return np.asarray(self._camera()[4]).reshape(n, n)
