@@ -80,9 +80,11 @@ def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
+    headers = {"mode": "mode", "videos": "videos", "frames": "frames", "seconds": "s", "videos_per_s": "videos/s",
+               "frames_per_s": "frames/s", "image_size": "px", "peak_rss_mib": "peak MiB"}
     table = Table(title="seepp bench render (one process)")
-    for column in rows[0]:
-        table.add_column(column)
+    for key in rows[0]:
+        table.add_column(headers[key], justify="left" if key == "mode" else "right")
     for row in rows:
         table.add_row(*(str(v) for v in row.values()))
     Console().print(table)
