@@ -133,3 +133,26 @@ def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
     tiny_params["data"]["colors"] = ["red"]
     words = {job.word for job in plan_videos(DataParams.from_params(tiny_params))}
     assert len(words) == 5 and all(len(set(w)) == 4 for w in words)
+
+
+def test_paper_profile_has_the_papers_split_sizes(default_params):
+    """The paper profile's word draw and splits, without rendering: DESIGN.md's numbers."""
+    import copy
+
+    import yaml
+
+    from seepp.config import DataParams
+    from seepp.data.manifest import assign_splits
+    from seepp.sim.render import plan_videos
+    from tests.conftest import REPO
+
+    params = copy.deepcopy(default_params)
+    params["data"].update(yaml.safe_load((REPO / "profiles" / "paper.yaml").read_text())["data"])
+    data = DataParams.from_params(params)
+    words = [job.word for job in plan_videos(data)]
+    split_random, split_unseen = assign_splits(words, data)
+    assert len(words) == 5154 and len(set(words)) == 3368
+    assert split_random.count("test") == 466
+    unseen_test_words = {w for w, side in zip(words, split_unseen) if side == "test"}
+    unseen_train_words = {w for w, side in zip(words, split_unseen) if side == "train"}
+    assert (len(unseen_train_words), len(unseen_test_words)) == (2987, 381)
