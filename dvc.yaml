@@ -4,7 +4,7 @@ stages:
     deps:
       - stages/render.py
       - seepp/sim
-      - seepp/language
+      - seepp/language/grammar.py
       - seepp/data/words.py
       - seepp/data/schemas.py
       - seepp/config.py

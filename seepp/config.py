@@ -30,17 +30,18 @@ def load_params(path: Path = PARAMS_FILE) -> dict:
     return params
 
 
-def _section(params: dict, name: str) -> dict:
-    section = params.get(name)
-    if not isinstance(section, dict):
+def section(params: dict, name: str) -> dict:
+    value = params.get(name)
+    if not isinstance(value, dict):
         raise SeeppError(f"params: missing section {name!r}")
-    return section
+    return value
 
 
-def _get(section: dict, name: str, kind, where: str):
-    if name not in section:
+def require(mapping: dict, name: str, kind, where: str):
+    """mapping[name], which must be of `kind` (an int is accepted as a float)."""
+    if name not in mapping:
         raise SeeppError(f"params: missing {where}.{name}")
-    value = section[name]
+    value = mapping[name]
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
@@ -61,9 +62,9 @@ class DataParams:
 
     @classmethod
     def from_params(cls, params: dict) -> DataParams:
-        data = _section(params, "data")
-        get = lambda name, kind: _get(data, name, kind, "data")  # noqa: E731
-        seed = _get(params, "seed", int, "params")
+        data = section(params, "data")
+        get = lambda name, kind: require(data, name, kind, "data")  # noqa: E731
+        seed = require(params, "seed", int, "params")
         n_videos, n_words = get("n_videos", int), get("n_words", int)
         if n_videos <= 0:
             raise SeeppError(f"params: data.n_videos must be positive, got {n_videos}")
@@ -94,8 +95,8 @@ class RenderParams:
 
     @classmethod
     def from_params(cls, params: dict) -> RenderParams:
-        render = _section(params, "render")
-        values = {name: _get(render, name, int, "render") for name in ("image_size", "frames_per_action", "videos_per_shard")}
+        render = section(params, "render")
+        values = {name: require(render, name, int, "render") for name in ("image_size", "frames_per_action", "videos_per_shard")}
         if not 32 <= values["image_size"] <= 1024:
             raise SeeppError(f"params: render.image_size must be in 32..1024, got {values['image_size']}")
         if not 1 <= values["frames_per_action"] <= 30:

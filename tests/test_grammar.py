@@ -83,3 +83,11 @@ def test_execute_plan_places_relative_to_references():
 def test_unexecutable_plans_are_rejected(plan):
     with pytest.raises(GrammarError):
         g.execute_plan(plan(Obj("red", "M"), Obj("blue", "A")))
+
+
+def test_scene_aware_prompt_lists_the_objects_sorted_and_parses_back():
+    scene = [Obj("red", "M"), Obj("blue", "A"), Obj("green", "Q"), Obj("red", "A")]
+    prompt = g.planner_prompt("MAMA", scene)
+    assert prompt == "Spell the word MAMA [SCENE] blue A red A red M green Q [SEP]"
+    actions = [Action(Obj("red", "M"), slot=0)]
+    assert g.parse_planner_sequence(g.planner_sequence("MAMA", actions, scene)) == ("MAMA", actions)

@@ -23,9 +23,10 @@ SIDES = ("left", "right")
 VERB = "pick_place"
 BOARD = "board"
 
-# Planner serialization (DESIGN.md, after the paper).
-SEP, ARG1, ARG2, CSEP, EOS = "[SEP]", "[ARG1]", "[ARG2]", "[CSEP]", "[EOS]"
-SPECIAL_TOKENS = (SEP, ARG1, ARG2, CSEP, EOS)
+# Planner serialization (DESIGN.md, after the paper). [SCENE] starts the scene-aware
+# planner's inventory of the scene's objects, between the task and [SEP].
+SEP, ARG1, ARG2, CSEP, EOS, SCENE = "[SEP]", "[ARG1]", "[ARG2]", "[CSEP]", "[EOS]", "[SCENE]"
+SPECIAL_TOKENS = (SEP, ARG1, ARG2, CSEP, EOS, SCENE)
 
 _COLOR = "|".join(COLORS)
 _SLOT = "|".join(SLOTS)
@@ -157,18 +158,28 @@ def parse_action(text: str) -> Action:
     return _action_from_match(match)
 
 
-def planner_sequence(word: str, actions: list[Action]) -> str:
+def planner_prompt(word: str, scene: list[Obj] | None = None) -> str:
+    """What the planner is given: the task, and for the scene-aware planner the scene's
+    objects (sorted, so their order says nothing about the word)."""
+    prompt = task_text(word)
+    if scene is not None:
+        prompt += f" {SCENE} " + " ".join(obj.concept for obj in sorted(scene, key=lambda o: (o.letter, o.color)))
+    return f"{prompt} {SEP}"
+
+
+def planner_sequence(word: str, actions: list[Action], scene: list[Obj] | None = None) -> str:
     """`Spell the word W [SEP] step [CSEP] step ... [EOS]`, the planner's training text."""
     steps = f" {CSEP} ".join(action.planner_text for action in actions)
-    return f"{task_text(word)} {SEP} {steps} {EOS}"
+    return f"{planner_prompt(word, scene)} {steps} {EOS}"
 
 
 def parse_planner_sequence(text: str) -> tuple[str, list[Action]]:
-    """Invert planner_sequence; text after [EOS] is ignored (generation may run on)."""
+    """Invert planner_sequence (the scene, if any, is skipped); text after [EOS] is
+    ignored, since generation may run on."""
     head, sep, rest = text.partition(SEP)
     if not sep:
         raise GrammarError(f"no {SEP} in planner output: {text!r}")
-    word = parse_task(head)
+    word = parse_task(head.partition(SCENE)[0])
     body, eos, _ = rest.partition(EOS)
     if not eos:
         raise GrammarError(f"no {EOS} in planner output: {text!r}")
