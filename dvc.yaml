@@ -30,3 +30,21 @@ stages:
     metrics:
       - metrics/data.json:
           cache: false
+  planner:
+    cmd: python stages/planner.py
+    deps:
+      - stages/planner.py
+      - seepp/language
+      - seepp/sim
+      - seepp/data/splits.py
+      - seepp/tracking.py
+      - data/manifests
+    params:
+      - seed
+      - split
+      - planner
+    outs:
+      - models/planner
+    metrics:
+      - metrics/planner.json:
+          cache: false

@@ -16,3 +16,16 @@ render:
   image_size: 128  # stored size; the models downsample to 64
   frames_per_action: 6  # dense frames per action, the last being its keyframe
   videos_per_shard: 25
+
+planner:
+  base_model: null  # a model to fine-tune (gpt2-medium, or a folder); null: GPT-2 from scratch, offline
+  scene_aware: true  # the prompt lists the scene's 6 objects, so plans name colors that exist
+  inventory: truth  # where the evaluation's scene inventory comes from: truth | ocr
+  augment_orders: true  # train on every policy-valid order of each training scene, not only its own
+  recolorings: 4  # extra copies of each scene and plan with the color names permuted
+  n_layer: 3
+  n_embd: 96
+  n_head: 4
+  epochs: 6
+  batch_size: 32
+  learning_rate: 0.003

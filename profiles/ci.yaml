@@ -6,3 +6,8 @@ render:
   image_size: 64
   frames_per_action: 3
   videos_per_shard: 6
+planner:
+  n_layer: 2
+  n_embd: 64
+  epochs: 3
+  batch_size: 32

@@ -7,3 +7,9 @@ render:
   image_size: 128
   frames_per_action: 8
   videos_per_shard: 50
+planner:
+  base_model: gpt2-medium  # fine-tuned as in the paper; needs the weights (hub access or a local folder)
+  scene_aware: false  # the paper's planner is blind
+  epochs: 5
+  batch_size: 16
+  learning_rate: 0.0001

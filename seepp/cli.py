@@ -68,6 +68,74 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
     typer.echo(f"{out} ({rows[0]['task']}), {gif} ({frames.num_rows} frames)")
 
 
+def _scene_objects(video_id: str, manifests: Path):
+    from seepp.data.manifest import read_videos
+    from seepp.language.planner import video_objects
+
+    rows = [v for v in read_videos(manifests).to_pylist() if v["video_id"] == video_id]
+    if not rows:
+        raise SeeppError(f"no video {video_id!r} in {manifests}")
+    return video_objects(rows[0])
+
+
+@app.command()
+def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+         num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan)"),
+         scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
+         as_json: bool = typer.Option(False, "--json", help="print JSON"),
+         model: Path = typer.Option(Path("models/planner"), help="planner folder"),
+         manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
+         seed: int = typer.Option(0, help="sampling seed"),
+         free: bool = typer.Option(False, "--free", help="the language model alone, without grammar-constrained "
+                                   "decoding (which only lets it write valid plans)")):
+    """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
+    from seepp.language.grammar import parse_task
+    from seepp.language.plan_eval import is_valid
+    from seepp.language.planner import Planner
+
+    word = parse_task(task)
+    if num_plans < 1:
+        raise SeeppError("--num-plans must be at least 1")
+    objects = _scene_objects(scene, manifests) if scene else None
+    plans = Planner(model).plan(word, objects, num_plans, seed, constrained=not free)
+    result = {"task": task.strip(), "plans": [{
+        "steps": [{"text": a.text, "color": a.obj.color, "letter": a.obj.letter, "relation": a.csm.relation,
+                   "reference": a.csm.reference} for a in actions or []],
+        "valid": actions is not None and is_valid(word, actions),
+    } for actions in plans]}
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    for k, entry in enumerate(result["plans"]):
+        if num_plans > 1:
+            typer.echo(("\n" if k else "") + f"# plan {k + 1}: {'valid' if entry['valid'] else 'invalid'}")
+        typer.echo("\n".join(step["text"] for step in entry["steps"]) or "(the planner's output does not parse)")
+
+
+@bench_app.command("plan")
+def bench_plan_command(model: Path = typer.Option(Path("models/planner"), help="planner folder"),
+                       plans: int = typer.Option(20, help="plans per measurement")):
+    """Plans/s on this machine's CPU: greedy one at a time, and 8 sampled at once."""
+    import time
+
+    from seepp.language.grammar import COLORS, Obj
+    from seepp.language.planner import Planner
+
+    planner = Planner(model)
+    scene = [Obj(COLORS[i], ch) for i, ch in enumerate("MATEQZ")]
+    table = Table(title="seepp bench plan (CPU)")
+    for column in ("mode", "plans", "s", "plans/s"):
+        table.add_column(column, justify="left" if column == "mode" else "right")
+    for mode, batch in (("greedy", 1), ("sampled x8", 8)):
+        start = time.perf_counter()
+        calls = max(1, plans // batch)
+        for i in range(calls):
+            planner.plan("MATE", scene, batch, seed=i)
+        seconds = time.perf_counter() - start
+        table.add_row(mode, str(calls * batch), f"{seconds:.2f}", f"{calls * batch / seconds:.1f}")
+    Console().print(table)
+
+
 @bench_app.command("render")
 def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option(4, help="videos per mode"),
                          as_json: bool = typer.Option(False, "--json", help="print JSON")):

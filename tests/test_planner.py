@@ -1,0 +1,198 @@
+"""The planner: its judge, its tokenizer, a tiny real training run, the CLI, tracking."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from seepp.language.grammar import COLORS, Action, Obj, task_text
+from seepp.language.plan_eval import correct_actions, ground, is_valid
+from seepp.sim.policy import plan_actions, sample_order
+from seepp.sim.scene import sample_scene
+from tests.conftest import REPO
+
+M, A, T, E = Obj("red", "M"), Obj("blue", "A"), Obj("green", "T"), Obj("red", "E")
+
+
+def test_validity_checker_on_hand_made_plans():
+    valid = [Action(A, slot=1), Action(M, side="left", reference=A), Action(T, side="right", reference=A),
+             Action(E, side="right", reference=T)]
+    assert is_valid("MATE", valid) and correct_actions("MATE", valid) == 4
+    wrong_letter = valid[:3] + [Action(Obj("red", "S"), side="right", reference=T)]
+    assert not is_valid("MATE", wrong_letter) and correct_actions("MATE", wrong_letter) == 3
+    wrong_order = [Action(A, slot=0)] + valid[1:]  # A placed where M belongs
+    assert correct_actions("MATE", wrong_order) == 0
+    unplaced_reference = [Action(A, slot=1), Action(E, side="right", reference=T)]
+    assert correct_actions("MATE", unplaced_reference) == 1 and not is_valid("MATE", unplaced_reference)
+    assert not is_valid("MATE", valid[:3])  # too short
+
+
+def test_grounding_maps_plan_objects_onto_the_scene():
+    scene = [Obj("purple", "M"), A, T, E, Obj("blue", "M"), Obj("green", "Z")]
+    plan = [Action(M, slot=0), Action(A, side="right", reference=M)]
+    assert ground(plan, scene, by_color=True) is None  # no red M in the scene
+    grounded = ground(plan, scene, by_color=False)
+    assert grounded[0].obj == Obj("purple", "M") and grounded[1].reference == Obj("purple", "M")
+
+
+def synthetic_videos(n, seed=0):
+    """Video rows as the manifest has them (word, objects, plan), without rendering."""
+    from seepp.data.words import load_words
+
+    rng = np.random.default_rng(seed)
+    words = [w for w in load_words("english-words:web2") if len(set(w)) == 4]
+    videos = []
+    for word in rng.choice(words, n, replace=False):
+        scene = sample_scene(str(word), COLORS, frozenset(), rng)
+        videos.append({"word": str(word), "task": task_text(str(word)),
+                       "objects": [{"letter": p.obj.letter, "color": p.obj.color} for p in scene.placements],
+                       "plan": [a.text for a in plan_actions(scene.word_objects, sample_order(rng))]})
+    return videos
+
+
+def test_recoloring_permutes_colors_consistently():
+    from seepp.language.grammar import parse_planner_sequence
+    from seepp.language.planner import training_texts
+
+    video = synthetic_videos(1)[0]
+    texts = training_texts([video], scene_aware=True, augment_orders=False, recolorings=3, seed=1)
+    assert len(texts) == 4 and len(set(texts)) > 1
+    for text in texts:
+        word, actions = parse_planner_sequence(text)
+        scene = text.split("[SCENE]")[1].split("[SEP]")[0].split()
+        objects = {Obj(scene[i], scene[i + 1]) for i in range(0, len(scene), 2)}
+        assert word == video["word"] and is_valid(word, actions)
+        assert all(a.obj in objects for a in actions)  # the plan names the recolored scene's objects
+
+
+def test_tokenizer_spells_words_and_knows_every_letter():
+    from seepp.language.planner import train_tokenizer, training_texts
+
+    tokenizer = train_tokenizer(training_texts(synthetic_videos(3), scene_aware=False, augment_orders=False))
+    assert tokenizer.tokenize("Spell the word MATE [SEP] Pick and place [ARG1] purple F") == [
+        "Spell", "the", "word", "M", "A", "T", "E", "[SEP]", "Pick", "and", "place", "[ARG1]", "purple", "F"]
+    vocabulary = tokenizer.get_vocab()
+    assert all(letter in vocabulary for letter in "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+    assert not any("]" in token and not token.startswith("[") for token in vocabulary)
+
+
+@pytest.fixture(scope="module")
+def tiny_planner(tmp_path_factory):
+    from seepp.language.planner import Planner, PlannerParams, train_planner
+
+    videos = synthetic_videos(40)
+    params = PlannerParams(base_model=None, scene_aware=True, inventory="truth", augment_orders=True, recolorings=0,
+                           n_layer=2, n_embd=64, n_head=4, epochs=6, batch_size=32, learning_rate=3e-3, seed=0)
+    out = tmp_path_factory.mktemp("planner")
+    info = train_planner(videos, params, out, show_progress=False)
+    return Planner(out), videos, info
+
+
+def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
+    from seepp.language.planner import video_objects
+
+    planner, videos, info = tiny_planner
+    assert info["examples"] == 40 * 8  # every policy-valid order of each scene
+    assert planner.scene_aware
+    plans = [planner.plan(v["word"], video_objects(v))[0] for v in videos[:10]]
+    parsed = [p for p in plans if p is not None]
+    assert len(parsed) >= 8
+    assert all(len(p) == 4 for p in parsed)
+
+
+def test_constrained_decoding_only_writes_valid_plans(tiny_planner):
+    from seepp.language.planner import video_objects
+
+    planner, videos, _ = tiny_planner  # barely trained: free decoding makes mistakes
+    for video in videos[:6]:
+        scene = video_objects(video)
+        for actions in planner.plan(video["word"], scene, n=3, seed=2, constrained=True):
+            assert actions is not None and is_valid(video["word"], actions)
+            assert all(a.obj in scene for a in actions)
+
+
+def test_valid_next_actions_extend_the_placed_run():
+    from seepp.language.planner import valid_next_actions
+
+    scene = [M, A, T, E, Obj("blue", "T"), Obj("green", "Z")]
+    first = valid_next_actions("MATE", [None] * 4, scene)
+    assert {(a.slot, a.obj) for a in first} == {(0, M), (1, A), (2, T), (2, Obj("blue", "T")), (3, E)}
+    later = valid_next_actions("MATE", [None, A, None, None], scene)
+    assert {(a.side, a.obj, a.reference) for a in later} == {
+        ("left", M, A), ("right", T, A), ("right", Obj("blue", "T"), A)}
+    blind = valid_next_actions("MATE", [M, A, T, None], None)
+    assert {a.obj.color for a in blind} == set(COLORS)  # any color of E: none is on the board yet
+    assert all(a.obj.letter == "E" and a.side == "right" and a.reference == T for a in blind)
+    meme = valid_next_actions("MEME", [Obj("red", "M"), Obj("red", "E"), None, None], None)
+    assert Obj("red", "M") not in {a.obj for a in meme} and len(meme) == 5  # the second M: another color
+
+
+def test_sampling_gives_several_plans(tiny_planner):
+    from seepp.language.planner import video_objects
+
+    planner, videos, _ = tiny_planner
+    plans = planner.plan(videos[0]["word"], video_objects(videos[0]), n=4, seed=1)
+    assert len(plans) == 4
+
+
+def seepp(*args):
+    return subprocess.run([sys.executable, "-m", "seepp.cli", *args], capture_output=True, text=True, cwd=REPO,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("task", ["Spell the word MAT3", "Spell the word MATES", "Write the word MATE", ""])
+def test_plan_rejects_bad_tasks(task):
+    result = seepp("plan", task)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_plan_without_a_model_says_how_to_train_it(tmp_path):
+    result = seepp("plan", "Spell the word MATE", "--model", str(tmp_path / "none"))
+    assert result.returncode == 2 and "dvc repro planner" in result.stderr
+
+
+def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    planner, videos, _ = tiny_planner
+    video = videos[0]
+    pq.write_table(pa.Table.from_pylist([{"video_id": "v00000", "objects": video["objects"]}]),
+                   tmp_path / "videos.parquet")
+    model_dir = planner.model.name_or_path
+    task = f"Spell the word {video['word']}"
+    result = seepp("plan", task, "--model", model_dir, "--manifests", str(tmp_path), "--scene", "v00000",
+                   "--json", "--num-plans", "2")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["task"] == task and len(out["plans"]) == 2
+    for entry in out["plans"]:
+        assert isinstance(entry["valid"], bool)
+        for step in entry["steps"]:
+            assert set(step) == {"text", "color", "letter", "relation", "reference"}
+    missing_scene = seepp("plan", task, "--model", model_dir)
+    assert missing_scene.returncode == 2 and "scene-aware" in missing_scene.stderr
+
+
+def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from seepp.tracking import EXPERIMENT, repo_root, tracked_run
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
+    monkeypatch.setenv("DVC_EXP_NAME", "test-exp")
+    with tracked_run("planner", {"planner": {"n_layer": 2}, "seed": 0}) as run:
+        for step in range(3):
+            run.log_step(step, loss=1.0 / (step + 1))
+        run.log_metrics({"test_words": {"task_success": 99.5}})
+    client = MlflowClient(uri)
+    [found] = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
+    assert found.data.params["planner.n_layer"] == "2"
+    assert found.data.tags["dvc_exp"] == "test-exp" and found.data.tags["stage"] == "planner"
+    assert found.data.metrics["test_words.task_success"] == 99.5
+    assert [m.value for m in client.get_metric_history(found.info.run_id, "loss")] == [1.0, 0.5, 1 / 3]
+    assert repo_root(REPO / ".dvc" / "tmp" / "exps" / "tmpab12" / "stages") == REPO
