@@ -26,6 +26,6 @@ planner:
   n_layer: 3
   n_embd: 96
   n_head: 4
-  epochs: 6
+  epochs: 12
   batch_size: 32
   learning_rate: 0.003

@@ -30,6 +30,7 @@ from seepp.sim.policy import plan_actions, valid_orders
 PLANNER_DIR = Path("models/planner")
 PLANNER_METRICS = Path("metrics/planner.json")
 PAD, UNK = "[PAD]", "[UNK]"
+MAX_PLAN_TOKENS = 160  # a plan is about 50 word-level tokens; a BPE base model needs more
 # A capital letter not touching a lower-case one: the letters of "MATE", the "F" of
 # "purple F", but not the "P" of "Pick".
 _CAPITAL_ALONE = r"(?<![a-z])[A-Z](?![a-z])"
@@ -186,7 +187,7 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
         tokenizer = train_tokenizer(texts)
     encoded = []
     for text in texts:
-        prompt = text[:text.index("[SEP]") + len("[SEP]")]
+        prompt = text[:text.index(SEP) + len(SEP)]
         encoded.append((tokenizer(text)["input_ids"], len(tokenizer(prompt)["input_ids"])))
     max_length = max(len(ids) for ids, _ in encoded) + 16
     if not params.base_model:
@@ -312,7 +313,8 @@ class Planner:
         torch.manual_seed(seed)
         with torch.no_grad():
             output = self.model.generate(
-                **inputs, max_new_tokens=self.model.config.n_positions - length, logits_processor=processors,
+                **inputs, max_new_tokens=min(MAX_PLAN_TOKENS, self.model.config.n_positions - length),
+                logits_processor=processors,
                 do_sample=n > 1, num_return_sequences=n, top_k=0 if n > 1 else None,
                 eos_token_id=self.tokenizer.eos_token_id, pad_token_id=self.tokenizer.pad_token_id,
             )
