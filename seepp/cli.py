@@ -97,6 +97,9 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     if num_plans < 1:
         raise SeeppError("--num-plans must be at least 1")
     objects = _scene_objects(scene, manifests) if scene else None
+    missing = [ch for ch in sorted(set(word)) if objects and word.count(ch) > sum(o.letter == ch for o in objects)]
+    if missing:
+        raise SeeppError(f"the scene of {scene} lacks {', '.join(missing)}: {word} cannot be spelled there")
     plans = Planner(model).plan(word, objects, num_plans, seed, constrained=not free)
     result = {"task": task.strip(), "plans": [{
         "steps": [{"text": a.text, "color": a.obj.color, "letter": a.obj.letter, "relation": a.csm.relation,
@@ -115,7 +118,8 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
 @bench_app.command("plan")
 def bench_plan_command(model: Path = typer.Option(Path("models/planner"), help="planner folder"),
                        plans: int = typer.Option(20, help="plans per measurement")):
-    """Plans/s on this machine's CPU: greedy one at a time, and 8 sampled at once."""
+    """Plans/s on this machine's CPU: greedy one at a time (free and grammar-constrained),
+    and 8 constrained plans sampled at once."""
     import time
 
     from seepp.language.grammar import COLORS, Obj
@@ -126,11 +130,12 @@ def bench_plan_command(model: Path = typer.Option(Path("models/planner"), help="
     table = Table(title="seepp bench plan (CPU)")
     for column in ("mode", "plans", "s", "plans/s"):
         table.add_column(column, justify="left" if column == "mode" else "right")
-    for mode, batch in (("greedy", 1), ("sampled x8", 8)):
+    for mode, batch, constrained in (("greedy, free", 1, False), ("greedy, constrained", 1, True),
+                                     ("sampled x8, constrained", 8, True)):
         start = time.perf_counter()
         calls = max(1, plans // batch)
         for i in range(calls):
-            planner.plan("MATE", scene, batch, seed=i)
+            planner.plan("MATE", scene, batch, seed=i, constrained=constrained)
         seconds = time.perf_counter() - start
         table.add_row(mode, str(calls * batch), f"{seconds:.2f}", f"{calls * batch / seconds:.1f}")
     Console().print(table)

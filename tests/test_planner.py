@@ -196,3 +196,24 @@ def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
     assert found.data.metrics["test_words.task_success"] == 99.5
     assert [m.value for m in client.get_metric_history(found.info.run_id, "loss")] == [1.0, 0.5, 1 / 3]
     assert repo_root(REPO / ".dvc" / "tmp" / "exps" / "tmpab12" / "stages") == REPO
+
+
+def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
+    """planner.base_model as a local folder goes through from_pretrained, as gpt2-medium would."""
+    from dataclasses import replace
+
+    from seepp.language.planner import Planner, PlannerParams, train_planner, video_objects
+
+    planner, videos, _ = tiny_planner
+    params = PlannerParams(base_model=planner.model.name_or_path, scene_aware=True, inventory="truth",
+                           augment_orders=False, recolorings=0, n_layer=1, n_embd=8, n_head=1, epochs=1,
+                           batch_size=16, learning_rate=1e-4, seed=0)
+    train_planner(videos, params, tmp_path / "tuned", show_progress=False)
+    tuned = Planner(tmp_path / "tuned")
+    assert tuned.model.config.n_layer == planner.model.config.n_layer  # the base's architecture, not n_layer=1
+    assert tuned.plan(videos[0]["word"], video_objects(videos[0]))[0] is not None
+    from seepp.errors import SeeppError
+
+    with pytest.raises(SeeppError, match="cannot be loaded here"):
+        train_planner(videos, replace(params, base_model=str(tmp_path / "no-such-model")), tmp_path / "x",
+                      show_progress=False)
