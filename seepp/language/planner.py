@@ -156,6 +156,10 @@ def _new_model(tokenizer, params: PlannerParams, max_length: int):
     return GPT2LMHeadModel(config)
 
 
+def _device() -> torch.device:
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
 def _batches(encoded: list[tuple[list[int], int]], batch_size: int, pad_id: int, rng: random.Random):
     """(input_ids, attention_mask, labels) with the loss on the plan only, not the prompt."""
     order = list(range(len(encoded)))
@@ -192,6 +196,8 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     max_length = max(len(ids) for ids, _ in encoded) + 16
     if not params.base_model:
         model = _new_model(tokenizer, params, max_length)
+    device = _device()
+    model.to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=params.learning_rate, weight_decay=0.01)
     steps_per_epoch = math.ceil(len(encoded) / params.batch_size)
     total = params.epochs * steps_per_epoch
@@ -203,7 +209,7 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     with progress_bar("planner", total=total, enabled=show_progress) as advance:
         for epoch in range(params.epochs):
             for ids, mask, labels in _batches(encoded, params.batch_size, tokenizer.pad_token_id, rng):
-                loss = model(input_ids=ids, attention_mask=mask, labels=labels).loss
+                loss = model(input_ids=ids.to(device), attention_mask=mask.to(device), labels=labels.to(device)).loss
                 optimizer.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -294,7 +300,7 @@ class Planner:
         if not (model_dir / "config.json").is_file():
             raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner`")
         self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
-        self.model = GPT2LMHeadModel.from_pretrained(model_dir).eval()
+        self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(_device()).eval()
         self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
 
     def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,
@@ -307,7 +313,7 @@ class Planner:
             raise SeeppError("this planner is scene-aware: give it a scene (--scene VIDEO_ID)")
         visible = scene if self.scene_aware else None
         prompt = planner_prompt(word, visible)
-        inputs = self.tokenizer(prompt, return_tensors="pt")
+        inputs = self.tokenizer(prompt, return_tensors="pt").to(self.model.device)
         length = inputs["input_ids"].shape[1]
         processors = LogitsProcessorList([ValidPlansOnly(self.tokenizer, word, visible, length)] if constrained else [])
         torch.manual_seed(seed)
