@@ -52,30 +52,28 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
          tile: int = typer.Option(192, help="pixels per frame in the outputs")):
     """Keyframes of one video side by side with its plan, and a GIF of its frames."""
-    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.manifest import read_frames
     from seepp.viz import frames_gif, keyframe_strip
+
+    video = _video(video_id, manifests)
+    frames = read_frames(manifests, video_id)
+    out = out or Path(f"{video_id}.png")
+    gif = gif or out.with_suffix(".gif")
+    keyframe_strip(video, frames, tile).save(out)
+    frames_gif(frames, gif, tile)
+    typer.echo(f"{out} ({video['task']}), {gif} ({frames.num_rows} frames)")
+
+
+def _video(video_id: str, manifests: Path) -> dict:
+    """One video's manifest row; one clear line when there is no such video."""
+    from seepp.data.manifest import read_videos
 
     videos = read_videos(manifests)
     rows = [v for v in videos.to_pylist() if v["video_id"] == video_id]
     if not rows:
         raise SeeppError(f"no video {video_id!r} in {manifests} (ids run {videos['video_id'][0]}.."
                          f"{videos['video_id'][-1]})")
-    frames = read_frames(manifests, video_id)
-    out = out or Path(f"{video_id}.png")
-    gif = gif or out.with_suffix(".gif")
-    keyframe_strip(rows[0], frames, tile).save(out)
-    frames_gif(frames, gif, tile)
-    typer.echo(f"{out} ({rows[0]['task']}), {gif} ({frames.num_rows} frames)")
-
-
-def _scene_objects(video_id: str, manifests: Path):
-    from seepp.data.manifest import read_videos
-    from seepp.language.planner import video_objects
-
-    rows = [v for v in read_videos(manifests).to_pylist() if v["video_id"] == video_id]
-    if not rows:
-        raise SeeppError(f"no video {video_id!r} in {manifests}")
-    return video_objects(rows[0])
+    return rows[0]
 
 
 @app.command()
@@ -91,12 +89,12 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
     from seepp.language.grammar import parse_task
     from seepp.language.plan_eval import is_valid
-    from seepp.language.planner import Planner
+    from seepp.language.planner import Planner, video_objects
 
     word = parse_task(task)
     if num_plans < 1:
         raise SeeppError("--num-plans must be at least 1")
-    objects = _scene_objects(scene, manifests) if scene else None
+    objects = video_objects(_video(scene, manifests)) if scene else None
     missing = [ch for ch in sorted(set(word)) if objects and word.count(ch) > sum(o.letter == ch for o in objects)]
     if missing:
         raise SeeppError(f"the scene of {scene} lacks {', '.join(missing)}: {word} cannot be spelled there")
