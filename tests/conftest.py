@@ -28,3 +28,29 @@ def world():
     w = World(64)
     yield w
     w.close()
+
+
+def _merged(base: dict, overrides: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in overrides.items():
+        out[key] = _merged(out.get(key, {}), value) if isinstance(value, dict) else value
+    return out
+
+
+@pytest.fixture(scope="session")
+def ci_params(default_params) -> dict:
+    """params.yaml with the ci profile applied, as `seepp repro --profile ci` does."""
+    return _merged(default_params, yaml.safe_load((REPO / "profiles" / "ci.yaml").read_text()))
+
+
+@pytest.fixture(scope="session")
+def ci_dataset(ci_params, tmp_path_factory) -> Path:
+    """The ci profile's dataset (24 videos at 64 px), rendered once per test session:
+    the manifests folder."""
+    from seepp.data.manifest import build_manifest
+    from seepp.sim.render import render_dataset
+
+    root = tmp_path_factory.mktemp("ci_data")
+    render_dataset(ci_params, root / "raw", workers=2, show_progress=False)
+    build_manifest(ci_params, root / "raw", root / "manifests")
+    return root / "manifests"

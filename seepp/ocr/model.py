@@ -1,0 +1,200 @@
+"""The OCR network: one 64x64 frame -> the board's 4 slots and the scene's inventory.
+
+Two parts, as a person would read the scene: find the letters, then read each one.
+- The locator, a small convolutional net over the whole frame, draws 16x16 maps (one
+  cell per 4 pixels): for each board slot, where that slot is (a distribution over the
+  cells: the board's pose varies with the scene, so the reader finds it), and a heat map
+  of where any letter lies, on the board or off it.
+- The glyph reader sees a 16x16-pixel crop around one place and gives the paper's two
+  classifiers: the character (26 letters or "empty") and the color (6 or "empty").
+The board reading is the glyph reader on the crops at the 4 slots; the inventory is the
+glyph reader on the crops at the heat map's peaks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from seepp.data.frames import MODEL_SIZE
+from seepp.errors import SeeppError
+from seepp.language.grammar import COLORS, LETTERS, N_SLOTS, Obj
+from seepp.ocr import OCR_DIR
+
+EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
+N_LETTER_CLASSES, N_COLOR_CLASSES = len(LETTERS) + 1, len(COLORS) + 1
+OBJECTS = tuple(Obj(color, letter) for letter in LETTERS for color in COLORS)
+CELL = 4  # pixels per cell of the locator's maps
+CELLS = MODEL_SIZE // CELL
+CROP = 16  # pixels on a side of what the glyph reader sees
+CHECKPOINT = "ocr.pt"
+
+
+def _conv(c_in: int, c_out: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride, 1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True))
+
+
+class Locator(nn.Module):
+    def __init__(self, width: int):
+        super().__init__()
+        self.trunk = nn.Sequential(  # 64 -> 32 -> 16 px
+            _conv(3, width // 2, 2), _conv(width // 2, width, 1), _conv(width, width, 2),
+            _conv(width, width, 1), _conv(width, width, 1))
+        self.slot_prior = nn.Parameter(torch.zeros(N_SLOTS, CELLS, CELLS))  # where slots usually are
+        self.maps = nn.Conv2d(width, N_SLOTS + 1, 3, padding=1)
+
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """slot maps [B, 4, 16, 16] (each a distribution over cells), letter heat logits [B, 16, 16]."""
+        maps = self.maps(self.trunk(images - 0.5))
+        slots = (maps[:, :N_SLOTS] + self.slot_prior).flatten(2).softmax(-1).view(-1, N_SLOTS, CELLS, CELLS)
+        return slots, maps[:, N_SLOTS]
+
+
+class GlyphReader(nn.Module):
+    def __init__(self, width: int, hidden: int):
+        super().__init__()
+        self.trunk = nn.Sequential(  # 16 -> 8 -> 4 px
+            _conv(3, width, 1), _conv(width, 2 * width, 2), _conv(2 * width, 2 * width, 1),
+            _conv(2 * width, 4 * width, 2), nn.Flatten(), nn.Linear(4 * width * 16, hidden), nn.ReLU(inplace=True))
+        self.letter = nn.Linear(hidden, N_LETTER_CLASSES)  # the character classifier
+        self.color = nn.Linear(hidden, N_COLOR_CLASSES)  # the color classifier
+
+    def forward(self, crops: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        features = self.trunk(crops - 0.5)
+        return self.letter(features), self.color(features)
+
+
+def crops_at(images: torch.Tensor, centres: torch.Tensor, angles: torch.Tensor | None = None) -> torch.Tensor:
+    """images [B, 3, 64, 64], centres [B, K, 2] (row, column in pixels) -> [B*K, 3, 16, 16];
+    `angles` [B, K] (radians) turns each crop's window about its centre (training only)."""
+    batch, k = centres.shape[:2]
+    offsets = torch.arange(CROP, dtype=images.dtype, device=images.device) - (CROP - 1) / 2
+    dy, dx = offsets[:, None], offsets[None, :]  # [16, 1], [1, 16]
+    if angles is None:
+        rows, cols = centres[..., 0, None, None] + dy, centres[..., 1, None, None] + dx
+    else:
+        cos, sin = angles.cos()[..., None, None], angles.sin()[..., None, None]
+        rows = centres[..., 0, None, None] + dy * cos - dx * sin
+        cols = centres[..., 1, None, None] + dy * sin + dx * cos
+    to_unit = lambda p: (p + 0.5) / MODEL_SIZE * 2 - 1  # noqa: E731 (grid_sample's [-1, 1], align_corners=False)
+    grid = torch.stack(torch.broadcast_tensors(to_unit(cols), to_unit(rows)), dim=-1)  # [B, K, 16, 16, (x, y)]
+    source = images[:, None].expand(batch, k, *images.shape[1:]).reshape(batch * k, *images.shape[1:])
+    return F.grid_sample(source, grid.reshape(batch * k, CROP, CROP, 2), mode="bilinear",
+                         padding_mode="border", align_corners=False)
+
+
+def cell_centres() -> torch.Tensor:
+    return torch.arange(CELLS, dtype=torch.float32) * CELL + CELL / 2 - 0.5  # pixel coordinates
+
+
+def expected_position(slot_maps: torch.Tensor) -> torch.Tensor:
+    """[B, 4, 16, 16] distributions -> [B, 4, 2] mean (row, column) in pixels."""
+    centres = cell_centres().to(slot_maps.device)
+    return torch.stack([(slot_maps.sum(3) * centres).sum(2), (slot_maps.sum(2) * centres).sum(2)], dim=-1)
+
+
+def heat_peaks(heat_logits: torch.Tensor, threshold: float = 0.5) -> list[torch.Tensor]:
+    """Per frame, [P, 2] pixel positions of the heat map's local maxima above threshold,
+    refined by the heat-weighted mean of the 3x3 cells around each (two tied cells of one
+    letter give one peak)."""
+    heat = heat_logits.sigmoid()[:, None]
+    is_peak = (heat == F.max_pool2d(heat, 3, 1, 1)) & (heat > threshold)
+    padded = F.pad(heat, (1, 1, 1, 1))[:, 0]
+    centres = cell_centres().to(heat.device)
+    coords = torch.cat([centres[:1] - CELL, centres, centres[-1:] + CELL])  # of the padded map's cells
+    peaks = []
+    for b in range(heat.shape[0]):
+        found = []
+        for r, c in torch.nonzero(is_peak[b, 0]).tolist():
+            w = padded[b, r:r + 3, c:c + 3]
+            peak = torch.stack([(w.sum(1) * coords[r:r + 3]).sum(), (w.sum(0) * coords[c:c + 3]).sum()]) / w.sum()
+            if all((peak - other).abs().max() >= CELL for other in found):
+                found.append(peak)
+        peaks.append(torch.stack(found) if found else torch.zeros(0, 2))
+    return peaks
+
+
+class OcrNet(nn.Module):
+    def __init__(self, locator_width: int = 48, glyph_width: int = 24, hidden: int = 128):
+        super().__init__()
+        self.config = {"locator_width": locator_width, "glyph_width": glyph_width, "hidden": hidden}
+        self.locator = Locator(locator_width)
+        self.glyphs = GlyphReader(glyph_width, hidden)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What the OCR read in one frame."""
+
+    board: tuple[Obj | None, ...]  # left to right; None: empty slot
+    inventory: tuple[Obj, ...]  # sorted
+    slot_confidence: tuple[float, ...]  # probability of the letter read (or of "empty")
+
+    @property
+    def word(self) -> str:
+        """The board as text, "." for an empty slot."""
+        return "".join(obj.letter if obj else "." for obj in self.board)
+
+    def to_json(self) -> dict:
+        return {"board": [None if o is None else {"letter": o.letter, "color": o.color} for o in self.board],
+                "word": self.word, "slot_confidence": [round(c, 4) for c in self.slot_confidence],
+                "inventory": [{"letter": o.letter, "color": o.color} for o in self.inventory]}
+
+
+def _objects(letter_logits: torch.Tensor, color_logits: torch.Tensor) -> tuple[list[Obj | None], list[float]]:
+    """A crop is empty when the character classifier says so; otherwise its color is the
+    color classifier's best among the 6 (so a letter read always has a color)."""
+    confidence, letters = letter_logits.softmax(-1).max(-1)
+    colors = color_logits[:, :EMPTY_COLOR].argmax(-1)
+    objects = [None if int(l) == EMPTY_LETTER else Obj(COLORS[int(c)], LETTERS[int(l)]) for l, c in zip(letters, colors)]
+    return objects, confidence.tolist()
+
+
+@torch.no_grad()
+def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
+    """images [B, 3, 64, 64] in [0, 1] -> one Reading per frame."""
+    slot_maps, heat = net.locator(images)
+    board, confidence = _objects(*net.glyphs(crops_at(images, expected_position(slot_maps))))
+    readings = []
+    for b, peaks in enumerate(heat_peaks(heat)):
+        found = _objects(*net.glyphs(crops_at(images[b:b + 1], peaks[None])))[0] if len(peaks) else []
+        readings.append(Reading(tuple(board[b * N_SLOTS:(b + 1) * N_SLOTS]), tuple(sorted({o for o in found if o})),
+                                tuple(confidence[b * N_SLOTS:(b + 1) * N_SLOTS])))
+    return readings
+
+
+def images_to_tensor(frames: np.ndarray) -> torch.Tensor:
+    """[n, 64, 64, 3] uint8 -> [n, 3, 64, 64] float in [0, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:
+    model_dir.mkdir(parents=True, exist_ok=True)
+    path = model_dir / CHECKPOINT
+    torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, path)
+    return path
+
+
+class OcrReader:
+    """A trained OCR, loaded from models/ocr/ (weights only: no pickled code runs)."""
+
+    def __init__(self, model_dir: Path = OCR_DIR):
+        path = Path(model_dir) / CHECKPOINT
+        if not path.is_file():
+            raise SeeppError(f"no OCR at {path}: train it with `dvc repro ocr`")
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+        self.net = OcrNet(**checkpoint["config"])
+        self.net.load_state_dict(checkpoint["state_dict"])
+        self.net.eval()
+
+    def read_tensor(self, images: torch.Tensor, batch_size: int = 256) -> list[Reading]:
+        return [r for i in range(0, len(images), batch_size) for r in read(self.net, images[i:i + batch_size])]
+
+    def read(self, frames: np.ndarray) -> list[Reading]:
+        """frames: [n, 64, 64, 3] uint8 (seepp.data.frames)."""
+        return self.read_tensor(images_to_tensor(frames))

@@ -1,0 +1,198 @@
+"""Training the OCR on ground-truth frames: the data, the params, one plain loop."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import torch
+from torch.nn import functional as F
+
+from seepp.config import require, section
+from seepp.data.frames import MODEL_SIZE, decode_frames
+from seepp.data.manifest import video_objects
+from seepp.errors import SeeppError
+from seepp.language.grammar import COLORS, LETTERS, N_SLOTS, Obj
+from seepp.ocr import model as ocr_model
+from seepp.ocr.augment import augment
+from seepp.ocr.geometry import object_pixels, slot_pixels
+
+
+@dataclass(frozen=True)
+class OcrParams:
+    seed: int
+    locator_width: int
+    glyph_width: int
+    hidden: int
+    epochs: int
+    batch_size: int
+    learning_rate: float
+    blur_max: float
+    noise_max: float
+    eval_blur_sigmas: tuple[float, ...]
+
+    @classmethod
+    def from_params(cls, params: dict) -> OcrParams:
+        ocr = section(params, "ocr")
+        sigmas = require(ocr, "eval_blur_sigmas", list, "ocr")
+        if not all(isinstance(s, (int, float)) and 0 < s <= 5 for s in sigmas):
+            raise SeeppError(f"params: ocr.eval_blur_sigmas must be pixels in (0, 5], got {sigmas!r}")
+        sizes = ("locator_width", "glyph_width", "hidden", "epochs", "batch_size")
+        values = {name: require(ocr, name, int, "ocr") for name in sizes}
+        values |= {name: require(ocr, name, float, "ocr") for name in ("learning_rate", "blur_max", "noise_max")}
+        for name in sizes:
+            if values[name] < 1:
+                raise SeeppError(f"params: ocr.{name} must be positive, got {values[name]}")
+        if values["learning_rate"] <= 0:
+            raise SeeppError(f"params: ocr.learning_rate must be positive, got {values['learning_rate']}")
+        return cls(seed=require(params, "seed", int, "top level"),
+                   eval_blur_sigmas=tuple(float(s) for s in sigmas), **values)
+
+
+@dataclass
+class FrameSet:
+    """Decoded frames with their ground truth."""
+
+    images: np.ndarray  # [n, 64, 64, 3] uint8
+    boards: list[list[dict]]  # the manifests' board column
+    scenes: list[list[Obj]]  # the objects of each frame's video
+    keyframe: np.ndarray  # [n] bool: the arm is home and every letter is where the manifests say
+    slot_pixels: np.ndarray  # [n, 4, 2]: where the board's slots are (training targets only)
+    off_board: list[list[tuple[Obj, float, float]]]  # keyframes: the letters not yet placed, and where
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+
+def frame_set(frames: pa.Table, videos: list[dict], keyframes_only: bool = False) -> FrameSet:
+    """The frames of `videos` (manifest rows), all of them or the keyframes only."""
+    if not videos:
+        raise SeeppError("no videos to read frames from (is the split's side empty?)")
+    mask = pc.is_in(frames["video_id"], pa.array([v["video_id"] for v in videos]))
+    if keyframes_only:
+        mask = pc.and_(mask, pc.is_valid(frames["keyframe_index"]))
+    chosen = frames.filter(mask)
+    by_id = {v["video_id"]: v for v in videos}
+    ids, boards = chosen["video_id"].to_pylist(), chosen["board"].to_pylist()
+    keyframe = np.array([k is not None for k in chosen["keyframe_index"].to_pylist()])
+    scenes, off_board = [], []
+    for vid, board, is_key in zip(ids, boards, keyframe):
+        video = by_id[vid]
+        objects = video_objects(video)
+        placed = {(c["color"], c["letter"]) for c in board if c["letter"] is not None}
+        where = object_pixels(video["objects"], MODEL_SIZE)
+        scenes.append(objects)
+        off_board.append([(obj, float(r), float(c)) for obj, (r, c) in zip(objects, where)
+                          if is_key and (obj.color, obj.letter) not in placed])
+    slots = {vid: slot_pixels(by_id[vid]["board_pose"], MODEL_SIZE) for vid in set(ids)}
+    return FrameSet(decode_frames(chosen["image_png"].to_pylist()), boards, scenes, keyframe,
+                    np.stack([slots[vid] for vid in ids]).reshape(-1, N_SLOTS, 2), off_board)
+
+
+def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
+    """Per frame: the 4 slots' classes and positions, up to 6 off-board letters' classes and
+    positions (padded; `glyph_valid` says which are real), and the letter heat map."""
+    n, most = len(data), N_SLOTS + max(len(objects) for objects in data.scenes)
+    letters = torch.full((n, most), ocr_model.EMPTY_LETTER, dtype=torch.long)
+    colors = torch.full((n, most), ocr_model.EMPTY_COLOR, dtype=torch.long)
+    centres = torch.zeros(n, most, 2)
+    valid = torch.zeros(n, most, dtype=torch.bool)
+    heat = torch.zeros(n, ocr_model.CELLS, ocr_model.CELLS)
+    centres[:, :N_SLOTS] = torch.as_tensor(data.slot_pixels, dtype=torch.float32)
+    valid[:, :N_SLOTS] = True
+    for i in range(n):
+        for slot, cell in enumerate(data.boards[i]):
+            if cell["letter"] is not None:
+                letters[i, slot], colors[i, slot] = LETTERS.index(cell["letter"]), COLORS.index(cell["color"])
+        for j, (obj, row, col) in enumerate(data.off_board[i]):
+            k = N_SLOTS + j
+            letters[i, k], colors[i, k] = LETTERS.index(obj.letter), COLORS.index(obj.color)
+            centres[i, k] = torch.tensor([row, col])
+            valid[i, k] = True
+        if data.keyframe[i]:  # every letter's centre, on the board or off it
+            for row, col in centres[i][valid[i] & (letters[i] != ocr_model.EMPTY_LETTER)].tolist():
+                cell = [min(max(int((p + 0.5) // ocr_model.CELL), 0), ocr_model.CELLS - 1) for p in (row, col)]
+                heat[i, cell[0], cell[1]] = 1
+    return {"letters": letters, "colors": colors, "centres": centres, "glyph_valid": valid, "heat": heat,
+            "heat_valid": torch.as_tensor(data.keyframe), "where": where_targets(centres[:, :N_SLOTS])}
+
+
+def where_targets(slot_centres: torch.Tensor, sigma_cells: float = 0.5) -> torch.Tensor:
+    """[n, 4, 16, 16]: for each slot, a Gaussian over the cells around its centre, summing to 1."""
+    cells = ocr_model.cell_centres()
+    rows = slot_centres[..., 0, None] - cells  # [n, 4, 16]
+    cols = slot_centres[..., 1, None] - cells
+    weight = torch.exp(-(rows[..., :, None] ** 2 + cols[..., None, :] ** 2) / (2 * (ocr_model.CELL * sigma_cells) ** 2))
+    return weight / weight.sum((2, 3), keepdim=True)
+
+
+def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str, torch.Tensor],
+                  generator: torch.Generator, jitter_px: float = 1.5) -> dict[str, torch.Tensor]:
+    """The locator learns where the slots and the letters are; the glyph reader reads crops
+    at the true places, jittered by up to jitter_px (about how far off the locator is),
+    slot crops turned by up to 0.1 rad (the board's own yaw range) and the crops of letters
+    off the board by any angle (they lie at any angle anyway: this multiplies the views)."""
+    slot_maps, heat = net.locator(images)
+    parts = {"where": -(targets["where"] * slot_maps.clamp_min(1e-8).log()).sum((2, 3)).mean()}
+    keyframes = targets["heat_valid"]
+    parts["heat"] = (F.binary_cross_entropy_with_logits(heat[keyframes], targets["heat"][keyframes],
+                                                        pos_weight=torch.tensor(10.0, device=heat.device))
+                     if keyframes.any() else heat.sum() * 0)
+    valid = targets["glyph_valid"].flatten()
+    jitter = (torch.rand(targets["centres"].shape, generator=generator) * 2 - 1) * jitter_px
+    angles = torch.rand(targets["centres"].shape[:2], generator=generator) * 2 * math.pi
+    angles[:, :N_SLOTS] = (angles[:, :N_SLOTS] / math.pi - 1) * 0.1
+    crops = ocr_model.crops_at(images, targets["centres"] + jitter.to(images.device), angles.to(images.device))
+    letter_logits, color_logits = net.glyphs(crops[valid])
+    parts["letter"] = F.cross_entropy(letter_logits, targets["letters"].flatten()[valid])
+    parts["color"] = F.cross_entropy(color_logits, targets["colors"].flatten()[valid])
+    parts["total"] = parts["where"] + parts["heat"] + parts["letter"] + parts["color"]
+    return parts
+
+
+def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_progress: bool = True) -> dict:
+    """Train on `data` (augmented per batch, on the CPU) and save to out_dir/ocr.pt. The
+    network trains on CUDA where torch sees a GPU."""
+    from seepp.progress import progress_bar
+
+    torch.manual_seed(params.seed)
+    generator = torch.Generator().manual_seed(params.seed)
+    images = ocr_model.images_to_tensor(data.images)
+    targets = _targets(data)
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    net = ocr_model.OcrNet(params.locator_width, params.glyph_width, params.hidden).to(device)
+    optimizer = torch.optim.AdamW(net.parameters(), lr=params.learning_rate, weight_decay=1e-4)
+    steps_per_epoch = math.ceil(len(data) / params.batch_size)
+    total = params.epochs * steps_per_epoch
+    warmup = max(1, total // 20)
+    schedule = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
+        optimizer, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * s / total)))
+    net.train()
+    step, epoch_losses = 0, []
+    with progress_bar("ocr", total=total, enabled=show_progress) as advance:
+        for epoch in range(params.epochs):
+            order = torch.randperm(len(data), generator=generator)
+            losses = []
+            for start in range(0, len(data), params.batch_size):
+                batch = order[start:start + params.batch_size]
+                inputs = augment(images[batch], generator, params.blur_max, params.noise_max)
+                parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
+                                      generator)
+                optimizer.zero_grad()
+                parts["total"].backward()
+                optimizer.step()
+                schedule.step()
+                losses.append(parts["total"].item())
+                if run is not None:
+                    run.log_step(step, **{f"loss_{k}": v.item() for k, v in parts.items()},
+                                 lr=schedule.get_last_lr()[0], epoch=epoch)
+                step += 1
+                advance()
+            epoch_losses.append(float(np.mean(losses)))
+    ocr_model.save(net.cpu(), Path(out_dir), {"trained_frames": len(data), "steps": step})
+    return {"frames": len(data), "steps": step, "epoch_losses": [round(v, 5) for v in epoch_losses],
+            "parameters": sum(p.numel() for p in net.parameters())}

@@ -1,0 +1,211 @@
+"""The OCR on real rendered frames: a tiny training run on the ci dataset, and its judge's arithmetic."""
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+from scipy.ndimage import gaussian_filter
+
+from seepp.data.frames import decode_frame
+from seepp.data.manifest import read_frames, read_videos
+from seepp.data.splits import train_test
+from seepp.errors import SeeppError
+from seepp.language.grammar import COLORS, Obj
+from seepp.ocr import model as ocr_model
+from seepp.ocr.augment import augment, gaussian_blur
+from seepp.ocr.evaluate import board_scores, evaluate, inventory_scores
+from seepp.ocr.geometry import object_pixels, slot_pixels
+from seepp.ocr.model import OcrReader, Reading, heat_peaks
+from seepp.ocr.train import OcrParams, frame_set, train_ocr
+from seepp.sim.episode import run_episode
+from seepp.sim.policy import plan_actions, sample_order
+from seepp.sim.scene import sample_scene
+
+from .conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
+    """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
+    videos = read_videos(ci_dataset).to_pylist()
+    train, test = train_test(videos, "random")
+    frames = read_frames(ci_dataset)
+    out = tmp_path_factory.mktemp("ocr")
+    summary = train_ocr(frame_set(frames, train), OcrParams.from_params(ci_params), out, show_progress=False)
+    return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
+
+
+def test_training_lowers_the_loss(tiny_ocr):
+    losses = tiny_ocr["summary"]["epoch_losses"]
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_tiny_run_beats_chance_on_held_out_videos(tiny_ocr):
+    held_out = frame_set(tiny_ocr["frames"], tiny_ocr["test"])  # every frame of videos it never saw
+    metrics, _ = evaluate(tiny_ocr["reader"], held_out, ())
+    board = metrics["clean"]["board"]
+    assert board["occupied_slots"]["slots"] >= 20
+    assert board["occupied_slots"]["color"] > 3 * 100 / len(COLORS)  # chance: 1 in 6
+    assert board["occupied_slots"]["letter"] > 5 * 100 / 26  # chance: 1 in 26
+    assert board["empty_slots_read_empty"] > 90
+
+
+def test_reads_a_training_keyframe_exactly(tiny_ocr):
+    keyframes = frame_set(tiny_ocr["frames"], tiny_ocr["train"][:1], keyframes_only=True)
+    final = keyframes.images[-1:]  # the word spelled on the board
+    reading = tiny_ocr["reader"].read(final)[0]
+    truth = [Obj(c["color"], c["letter"]) for c in keyframes.boards[-1]]
+    assert list(reading.board) == truth
+    assert reading.word == tiny_ocr["train"][0]["word"]
+
+
+def test_a_fresh_scene_with_an_empty_board_reads_empty(tiny_ocr, world):
+    rng = np.random.default_rng(12345)
+    scene = sample_scene("MOTH", COLORS, frozenset(), rng)
+    episode = run_episode(world, scene, plan_actions(scene.word_objects, sample_order(rng)), 1, dense=False)
+    frame = episode.frames[0]
+    assert frame.board == [None] * 4
+    reading = tiny_ocr["reader"].read(frame.image[None])[0]
+    assert reading.board == (None,) * 4 and reading.word == "...."
+
+
+def test_checkpoint_loads_as_weights_only(tiny_ocr):
+    checkpoint = torch.load(tiny_ocr["dir"] / ocr_model.CHECKPOINT, weights_only=True)
+    assert set(checkpoint) >= {"config", "state_dict"}
+
+
+def test_slot_and_letter_positions_match_the_rendered_pixels(world):
+    """The geometry the locator is trained on: projected centres vs pybullet's segmentation."""
+    rng = np.random.default_rng(7)
+    scene = sample_scene("WORD", COLORS, frozenset(), rng)
+    world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+    seg = world.segmentation()
+    centroids = np.array([np.argwhere(seg == body).mean(0) for body in world.letters])
+    objects = [{"x": p.pose.x, "y": p.pose.y} for p in scene.placements]
+    assert np.abs(object_pixels(objects, 64) - centroids).max() < 1.0
+    run_episode(world, scene, plan_actions(scene.word_objects, sample_order(rng)), 1, dense=False)
+    seg = world.segmentation()
+    bodies = [world.letters[[p.obj for p in scene.placements].index(o)] for o in scene.word_objects]
+    on_board = np.array([np.argwhere(seg == body).mean(0) for body in bodies])
+    pose = {"x": scene.board.x, "y": scene.board.y, "yaw": scene.board.yaw}
+    assert np.abs(slot_pixels(pose, 64) - on_board).max() < 1.0
+
+
+def test_heat_peaks_are_local_maxima_refined_between_cells():
+    logits = torch.full((1, 16, 16), -10.0)
+    logits[0, 3, 4] = logits[0, 3, 5] = 5.0  # a letter between two cells
+    logits[0, 10, 12] = 5.0
+    peaks = heat_peaks(logits)[0]
+    assert peaks.shape == (2, 2)
+    assert sorted(map(tuple, peaks.round(decimals=1).tolist())) == [(13.5, 19.5), (41.5, 49.5)]
+
+
+def test_gaussian_blur_matches_scipy_inside_the_border():
+    rng = np.random.default_rng(0)
+    image = rng.random((1, 3, 32, 32)).astype(np.float32)
+    for sigma in (0.5, 1.0, 1.5):
+        ours = gaussian_blur(torch.from_numpy(image), sigma).numpy()
+        theirs = gaussian_filter(image, sigma=(0, 0, sigma, sigma), mode="reflect", truncate=3.0)
+        assert np.abs(ours - theirs)[..., 6:-6, 6:-6].max() < 2e-3
+    assert torch.equal(gaussian_blur(torch.from_numpy(image), 0.0), torch.from_numpy(image))
+
+
+def test_augmentation_is_seeded_and_stays_in_range():
+    images = torch.rand(4, 3, 64, 64)
+    one = augment(images, torch.Generator().manual_seed(3), 1.5, 0.03)
+    two = augment(images, torch.Generator().manual_seed(3), 1.5, 0.03)
+    assert torch.equal(one, two) and one.min() >= 0 and one.max() <= 1
+    assert not torch.equal(one, images)
+
+
+def _slot(letter, color):
+    return {"letter": letter, "color": color}
+
+
+def test_board_scores_by_hand():
+    empty = _slot(None, None)
+    boards = [[_slot("M", "red"), _slot("A", "blue"), empty, empty]]
+    read = [Reading((Obj("red", "M"), Obj("green", "A"), Obj("red", "T"), None), (), (1.0,) * 4)]
+    scores = board_scores(read, boards)
+    assert scores["all_slots"] == {"slots": 4, "letter": 75.0, "color": 50.0, "both": 50.0}
+    assert scores["occupied_slots"] == {"slots": 2, "letter": 100.0, "color": 50.0, "both": 50.0}
+    assert scores["empty_slots_read_empty"] == 50.0
+    assert scores["per_slot"]["second_quarter"]["color"] == 0.0
+
+
+def test_inventory_scores_by_hand():
+    scene = [Obj("red", "M"), Obj("blue", "A")]
+    readings = [Reading((None,) * 4, (Obj("red", "M"),), (1.0,) * 4),
+                Reading((None,) * 4, tuple(sorted(scene)), (1.0,) * 4)]
+    scores = inventory_scores(readings, [scene, scene])
+    assert scores["exact_match"] == 50.0
+    assert scores["precision"] == 100.0 and scores["recall"] == 75.0
+    assert scores["f1"] == pytest.approx(85.71, abs=0.01)
+
+
+def test_bad_ocr_params_are_one_line(ci_params):
+    params = {**ci_params, "ocr": {**ci_params["ocr"], "glyph_width": 0}}
+    with pytest.raises(SeeppError, match="ocr.glyph_width"):
+        OcrParams.from_params(params)
+    assert replace(OcrParams.from_params(ci_params), epochs=1).epochs == 1
+
+
+def _seepp(*args, cwd=REPO):
+    return subprocess.run([sys.executable, "-m", "seepp.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def test_read_cli_on_a_dataset_frame(tiny_ocr, tmp_path):
+    row = next(r for r in tiny_ocr["frames"].to_pylist()
+               if r["video_id"] == tiny_ocr["train"][0]["video_id"] and r["keyframe_index"] == 4)
+    png = tmp_path / "frame.png"
+    png.write_bytes(row["image_png"])
+    result = _seepp("read", png, "--model", tiny_ocr["dir"], "--json")
+    assert result.returncode == 0, result.stderr
+    reading = json.loads(result.stdout)
+    assert reading["word"] == tiny_ocr["train"][0]["word"]
+    assert len(reading["board"]) == 4 and reading["inventory"]
+    # A 128 px copy of the same frame is resized, as documented, and reads the same.
+    big = tmp_path / "big.png"
+    Image.fromarray(decode_frame(row["image_png"])).resize((128, 128), Image.NEAREST).save(big)
+    again = json.loads(_seepp("read", big, "--model", tiny_ocr["dir"], "--json").stdout)
+    assert again["word"] == reading["word"]
+    table = _seepp("read", png, "--model", tiny_ocr["dir"])
+    assert table.returncode == 0 and "inventory:" in table.stdout
+
+
+@pytest.mark.parametrize("make, fragment", [
+    (lambda p: p.write_text("not an image"), "not a readable image"),
+    (lambda p: Image.new("RGB", (64, 48)).save(p, format="PNG"), "not square"),
+    (lambda p: None, "no such file"),
+])
+def test_read_cli_refuses_bad_images_in_one_line(tiny_ocr, tmp_path, make, fragment):
+    path = tmp_path / "input.png"
+    make(path)
+    result = _seepp("read", path, "--model", tiny_ocr["dir"])
+    assert result.returncode == 2
+    assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_read_without_a_model_says_how_to_train_it(tmp_path):
+    png = tmp_path / "frame.png"
+    Image.new("RGB", (64, 64)).save(png)
+    result = _seepp("read", png, "--model", tmp_path / "none")
+    assert result.returncode == 2 and "dvc repro ocr" in result.stderr
+
+
+def test_plan_from_an_image_uses_the_ocr_inventory(tiny_ocr, tmp_path):
+    """`seepp plan --image` lists the scene the OCR reads; a word it cannot spell there is one line."""
+    video = tiny_ocr["train"][0]
+    row = next(r for r in tiny_ocr["frames"].to_pylist() if r["video_id"] == video["video_id"])
+    png = tmp_path / "initial.png"
+    png.write_bytes(row["image_png"])
+    result = _seepp("plan", "Spell the word ZZZZ", "--image", png, "--ocr", tiny_ocr["dir"])
+    assert result.returncode == 2 and "as the OCR reads it" in result.stderr and "lacks Z" in result.stderr
+    both = _seepp("plan", "Spell the word MATE", "--image", png, "--scene", video["video_id"])
+    assert both.returncode == 2 and "not both" in both.stderr
