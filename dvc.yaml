@@ -34,8 +34,11 @@ stages:
     cmd: python stages/planner.py
     deps:
       - stages/planner.py
-      - seepp/language
+      - seepp/language/grammar.py
+      - seepp/language/planner.py
+      - seepp/language/plan_eval.py
       - seepp/sim
+      - seepp/data/manifest.py
       - seepp/data/splits.py
       - seepp/tracking.py
       - data/manifests
@@ -48,3 +51,33 @@ stages:
     metrics:
       - metrics/planner.json:
           cache: false
+  ocr:
+    cmd: python stages/ocr.py
+    deps:
+      - stages/ocr.py
+      - seepp/ocr
+      - seepp/data/frames.py
+      - seepp/data/manifest.py
+      - seepp/data/splits.py
+      - seepp/language/grammar.py
+      - seepp/config.py
+      - seepp/tracking.py
+      - data/manifests
+    params:
+      - seed
+      - ocr
+    outs:
+      - models/ocr
+      - metrics/ocr_blur.json:
+          cache: false
+    metrics:
+      - metrics/ocr.json:
+          cache: false
+
+plots:
+  - ocr_blur:
+      title: OCR accuracy on test keyframes under Gaussian blur (sigma 0 = clean)
+      template: linear
+      x: sigma
+      y:
+        metrics/ocr_blur.json: [letter, color, both, occupied_both, inventory_f1]

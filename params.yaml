@@ -20,7 +20,6 @@ render:
 planner:
   base_model: null  # a model to fine-tune (gpt2-medium, or a folder); null: GPT-2 from scratch, offline
   scene_aware: true  # the prompt lists the scene's 6 objects, so plans name colors that exist
-  inventory: truth  # where the evaluation's scene inventory comes from: truth | ocr
   augment_orders: true  # train on every policy-valid order of each training scene, not only its own
   recolorings: 4  # extra copies of each scene and plan with the color names permuted
   n_layer: 3
@@ -29,3 +28,14 @@ planner:
   epochs: 12
   batch_size: 32
   learning_rate: 0.003
+
+ocr:  # trained on the random split's training frames whatever `split` says; scored on its test keyframes
+  locator_width: 48  # channels of the net that finds the slots and the letters
+  glyph_width: 24  # channels of the net that reads one letter (x2, x4 deeper)
+  hidden: 128
+  epochs: 10
+  batch_size: 64
+  learning_rate: 0.002
+  blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
+  noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
+  eval_blur_sigmas: [0.5, 1.0, 1.5]

@@ -11,3 +11,6 @@ planner:
   n_embd: 64
   epochs: 3
   batch_size: 32
+ocr:
+  epochs: 40
+  batch_size: 32

@@ -13,3 +13,8 @@ planner:
   epochs: 5
   batch_size: 16
   learning_rate: 0.0001
+ocr:
+  locator_width: 64
+  glyph_width: 32
+  epochs: 20
+  batch_size: 128

@@ -13,6 +13,7 @@ from rich.table import Table
 from seepp.config import DATA_METRICS, MANIFEST_DIR, PARAMS_FILE, RAW_DIR, load_params
 from seepp.errors import SeeppError, run_or_exit
 from seepp.files import write_json
+from seepp.ocr import OCR_DIR
 
 app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -80,6 +81,9 @@ def _video(video_id: str, manifests: Path) -> dict:
 def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
          num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan)"),
          scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
+         image: Path = typer.Option(None, help="or a frame (PNG) whose objects the OCR's inventory reader lists "
+                                    "for the scene-aware planner"),
+         ocr: Path = typer.Option(OCR_DIR, help="OCR folder (for --image)"),
          as_json: bool = typer.Option(False, "--json", help="print JSON"),
          model: Path = typer.Option(Path("models/planner"), help="planner folder"),
          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
@@ -89,15 +93,22 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
     from seepp.language.grammar import parse_task
     from seepp.language.plan_eval import is_valid
-    from seepp.language.planner import Planner, video_objects
+    from seepp.data.manifest import video_objects
+    from seepp.language.planner import Planner
 
     word = parse_task(task)
     if num_plans < 1:
         raise SeeppError("--num-plans must be at least 1")
-    objects = video_objects(_video(scene, manifests)) if scene else None
-    missing = [ch for ch in sorted(set(word)) if objects and word.count(ch) > sum(o.letter == ch for o in objects)]
+    if scene and image:
+        raise SeeppError("give --scene or --image, not both")
+    objects, where = None, None
+    if scene:
+        objects, where = video_objects(_video(scene, manifests)), f"the scene of {scene}"
+    elif image:
+        objects, where = list(_read_frame(image, ocr).inventory), f"the scene in {image} (as the OCR reads it)"
+    missing = [ch for ch in sorted(set(word)) if objects is not None and word.count(ch) > sum(o.letter == ch for o in objects)]
     if missing:
-        raise SeeppError(f"the scene of {scene} lacks {', '.join(missing)}: {word} cannot be spelled there")
+        raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
     plans = Planner(model).plan(word, objects, num_plans, seed, constrained=not free)
     result = {"task": task.strip(), "plans": [{
         "steps": [{"text": a.text, "color": a.obj.color, "letter": a.obj.letter, "relation": a.csm.relation,
@@ -111,6 +122,36 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
         if num_plans > 1:
             typer.echo(("\n" if k else "") + f"# plan {k + 1}: {'valid' if entry['valid'] else 'invalid'}")
         typer.echo("\n".join(step["text"] for step in entry["steps"]) or "(the planner's output does not parse)")
+
+
+def _read_frame(image: Path, model: Path):
+    from seepp.data.frames import read_image_file
+    from seepp.ocr.model import OcrReader
+
+    frame = read_image_file(image)
+    return OcrReader(model).read(frame[None])[0]
+
+
+@app.command()
+def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL reads), square; resized to "
+                                      "64x64 by area averaging if it is another size"),
+         model: Path = typer.Option(OCR_DIR, help="OCR folder"),
+         as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Read a frame with the OCR: the board's 4 slots (letter and color) and the scene's inventory."""
+    from seepp.language.grammar import SLOTS
+
+    reading = _read_frame(image, model)
+    if as_json:
+        typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))
+        return
+    table = Table(title=f"board in {image}: {reading.word}")
+    for column in ("slot", "letter", "color", "confidence"):
+        table.add_column(column, justify="right" if column == "confidence" else "left")
+    for name, obj, confidence in zip(SLOTS, reading.board, reading.slot_confidence):
+        table.add_row(name, obj.letter if obj else "(empty)", obj.color if obj else "", f"{confidence:.3f}")
+    console = Console()
+    console.print(table)
+    console.print("inventory: " + (", ".join(o.text for o in reading.inventory) or "(nothing read)"))
 
 
 @bench_app.command("plan")

@@ -83,7 +83,7 @@ def tiny_planner(tmp_path_factory):
     from seepp.language.planner import Planner, PlannerParams, train_planner
 
     videos = synthetic_videos(40)
-    params = PlannerParams(base_model=None, scene_aware=True, inventory="truth", augment_orders=True, recolorings=0,
+    params = PlannerParams(base_model=None, scene_aware=True, augment_orders=True, recolorings=0,
                            n_layer=2, n_embd=64, n_head=4, epochs=6, batch_size=32, learning_rate=3e-3, seed=0)
     out = tmp_path_factory.mktemp("planner")
     info = train_planner(videos, params, out, show_progress=False)
@@ -91,7 +91,7 @@ def tiny_planner(tmp_path_factory):
 
 
 def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
-    from seepp.language.planner import video_objects
+    from seepp.data.manifest import video_objects
 
     planner, videos, info = tiny_planner
     assert info["examples"] == 40 * 8  # every policy-valid order of each scene
@@ -103,7 +103,7 @@ def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
 
 
 def test_constrained_decoding_only_writes_valid_plans(tiny_planner):
-    from seepp.language.planner import video_objects
+    from seepp.data.manifest import video_objects
 
     planner, videos, _ = tiny_planner  # barely trained: free decoding makes mistakes
     for video in videos[:6]:
@@ -130,7 +130,7 @@ def test_valid_next_actions_extend_the_placed_run():
 
 
 def test_sampling_gives_several_plans(tiny_planner):
-    from seepp.language.planner import video_objects
+    from seepp.data.manifest import video_objects
 
     planner, videos, _ = tiny_planner
     plans = planner.plan(videos[0]["word"], video_objects(videos[0]), n=4, seed=1)
@@ -202,10 +202,11 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
     """planner.base_model as a local folder goes through from_pretrained, as gpt2-medium would."""
     from dataclasses import replace
 
-    from seepp.language.planner import Planner, PlannerParams, train_planner, video_objects
+    from seepp.data.manifest import video_objects
+    from seepp.language.planner import Planner, PlannerParams, train_planner
 
     planner, videos, _ = tiny_planner
-    params = PlannerParams(base_model=planner.model.name_or_path, scene_aware=True, inventory="truth",
+    params = PlannerParams(base_model=planner.model.name_or_path, scene_aware=True,
                            augment_orders=False, recolorings=0, n_layer=1, n_embd=8, n_head=1, epochs=1,
                            batch_size=16, learning_rate=1e-4, seed=0)
     train_planner(videos, params, tmp_path / "tuned", show_progress=False)

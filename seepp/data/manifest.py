@@ -22,6 +22,7 @@ from seepp.config import DataParams
 from seepp.data import schemas
 from seepp.errors import SeeppError
 from seepp.files import file_sha256
+from seepp.language.grammar import Obj
 from seepp.sim.render import INDEX_FILE
 
 VIDEOS_FILE, FRAMES_FILE = "videos.parquet", "frames.parquet"
@@ -136,6 +137,11 @@ def read_videos(manifest_dir: Path) -> pa.Table:
     if not path.is_file():
         raise SeeppError(f"{path} is missing: run the manifest stage (dvc repro manifest)")
     return pq.read_table(path)
+
+
+def video_objects(video: dict) -> list[Obj]:
+    """A videos row's objects column as grammar objects (the scene's 6 color-letter pairs)."""
+    return [Obj(o["color"], o["letter"]) for o in video["objects"]]
 
 
 def read_frames(manifest_dir: Path, video_id: str | None = None) -> pa.Table:

@@ -81,7 +81,7 @@ def _percent(numerator: int, denominator: int) -> float | None:
 
 def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos: list[dict],
                        constrained: bool, advance) -> dict:
-    from seepp.language.planner import video_objects
+    from seepp.data.manifest import video_objects
 
     by_color = planner.scene_aware
     per_word: dict[str, tuple[int, bool]] = {}

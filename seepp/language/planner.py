@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from seepp.config import require, section
+from seepp.data.manifest import video_objects
 from seepp.errors import SeeppError
 from seepp.language.grammar import (
     COLORS, CSEP, EOS, LETTERS, N_SLOTS, SEP, SPECIAL_TOKENS, Action, GrammarError, Obj, apply_action,
@@ -40,7 +41,6 @@ _CAPITAL_ALONE = r"(?<![a-z])[A-Z](?![a-z])"
 class PlannerParams:
     base_model: str | None
     scene_aware: bool
-    inventory: str
     augment_orders: bool
     recolorings: int
     n_layer: int
@@ -60,19 +60,12 @@ class PlannerParams:
         values = {name: require(planner, name, bool, "planner") for name in ("scene_aware", "augment_orders")}
         values |= {name: require(planner, name, int, "planner")
                    for name in ("recolorings", "n_layer", "n_embd", "n_head", "epochs", "batch_size")}
-        inventory = require(planner, "inventory", str, "planner")
-        if inventory not in ("truth", "ocr"):
-            raise SeeppError(f"params: planner.inventory must be truth or ocr, got {inventory!r}")
         if min(values[k] for k in ("n_layer", "n_embd", "n_head", "epochs", "batch_size")) < 1 or values["recolorings"] < 0:
             raise SeeppError("params: planner sizes, epochs and batch_size must be positive, recolorings >= 0")
         if values["n_embd"] % values["n_head"]:
             raise SeeppError("params: planner.n_embd must be a multiple of planner.n_head")
-        return cls(base, inventory=inventory, learning_rate=require(planner, "learning_rate", float, "planner"),
+        return cls(base, learning_rate=require(planner, "learning_rate", float, "planner"),
                    seed=require(params, "seed", int, "params"), **values)
-
-
-def video_objects(video: dict) -> list[Obj]:
-    return [Obj(o["color"], o["letter"]) for o in video["objects"]]
 
 
 def _recolor(obj: Obj, mapping: dict[str, str]) -> Obj:

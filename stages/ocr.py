@@ -1,0 +1,40 @@
+"""DVC stage `ocr`: manifests -> models/ocr (board + inventory reader), metrics/ocr.json.
+
+Trained on every ground-truth frame of the random split's training videos, whatever the
+`split` param says: the judge knows all 26 letters, including those the unseen split
+hides from the video models. Scored on the random split's test keyframes.
+"""
+
+from seepp.config import MANIFEST_DIR, load_params
+from seepp.data.manifest import read_frames, read_videos
+from seepp.data.splits import train_test
+from seepp.errors import run_or_exit
+from seepp.files import write_json
+from seepp.ocr import OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
+from seepp.ocr.evaluate import evaluate
+from seepp.ocr.model import OcrReader
+from seepp.ocr.train import OcrParams, frame_set, train_ocr
+from seepp.tracking import tracked_run
+
+
+def main():
+    params = load_params()
+    ocr_params = OcrParams.from_params(params)
+    train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
+    frames = read_frames(MANIFEST_DIR)
+    with tracked_run("ocr", {"seed": params["seed"], "ocr": params["ocr"]}) as run:
+        training = train_ocr(frame_set(frames, train), ocr_params, OCR_DIR, run)
+        test_keyframes = frame_set(frames, test, keyframes_only=True)
+        metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
+        metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",
+                   **metrics, "training": training}
+        run.log_metrics(metrics)
+    write_json(OCR_METRICS, metrics)
+    write_json(OCR_BLUR_PLOT, blur_curve)
+    board = metrics["clean"]["board"]["all_slots"]
+    print(f"ocr: per-slot letter {board['letter']}%, color {board['color']}% on {board['slots']} test slots; "
+          f"inventory exact match {metrics['clean']['inventory']['exact_match']}%")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)
