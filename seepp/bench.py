@@ -34,3 +34,29 @@ def bench_render(params: dict, n_videos: int) -> list[dict]:
     finally:
         world.close()
     return rows
+
+
+def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:
+    """Frames/s of reading (board and inventory) on this machine, one frame at a time and
+    in batches of 64, on the manifests' first keyframes."""
+    import pyarrow.compute as pc
+
+    from seepp.data.frames import decode_frames
+    from seepp.data.manifest import read_frames
+    from seepp.ocr.model import OcrReader
+
+    reader = OcrReader(model_dir)
+    frames = read_frames(manifest_dir)
+    keyframes = frames.filter(pc.is_valid(frames["keyframe_index"])).slice(0, n_frames)
+    images = decode_frames(keyframes["image_png"].to_pylist())
+    reader.read(images[:1])  # warm-up
+    rows = []
+    for batch in (1, 64):
+        start = time.perf_counter()
+        for i in range(0, len(images), batch):
+            reader.read(images[i:i + batch])
+        seconds = time.perf_counter() - start
+        rows.append({"batch": batch, "frames": len(images), "seconds": round(seconds, 3),
+                     "frames_per_s": round(len(images) / seconds, 1),
+                     "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
+    return rows

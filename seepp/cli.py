@@ -188,13 +188,31 @@ def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option
 
     if videos < 1:
         raise SeeppError("--videos must be at least 1")
-    rows = bench_render(load_params(params), videos)
+    headers = {"mode": "mode", "videos": "videos", "frames": "frames", "seconds": "s", "videos_per_s": "videos/s",
+               "frames_per_s": "frames/s", "image_size": "px", "peak_rss_mib": "peak MiB"}
+    _print_rows("seepp bench render (one process)", bench_render(load_params(params), videos), headers, as_json)
+
+
+@bench_app.command("ocr")
+def bench_ocr_command(model: Path = typer.Option(OCR_DIR, help="OCR folder"),
+                      manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (frames to read)"),
+                      frames: int = typer.Option(256, help="keyframes to read"),
+                      as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Frames/s and peak memory of the OCR reading frames on the CPU, one at a time and in batches."""
+    from seepp.bench import bench_ocr
+
+    if frames < 1:
+        raise SeeppError("--frames must be at least 1")
+    headers = {"batch": "batch", "frames": "frames", "seconds": "s", "frames_per_s": "frames/s",
+               "peak_rss_mib": "peak MiB"}
+    _print_rows("seepp bench ocr (CPU)", bench_ocr(model, manifests, frames), headers, as_json)
+
+
+def _print_rows(title: str, rows: list[dict], headers: dict[str, str], as_json: bool):
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
-    headers = {"mode": "mode", "videos": "videos", "frames": "frames", "seconds": "s", "videos_per_s": "videos/s",
-               "frames_per_s": "frames/s", "image_size": "px", "peak_rss_mib": "peak MiB"}
-    table = Table(title="seepp bench render (one process)")
+    table = Table(title=title)
     for key in rows[0]:
         table.add_column(headers[key], justify="left" if key == "mode" else "right")
     for row in rows:

@@ -209,3 +209,10 @@ def test_plan_from_an_image_uses_the_ocr_inventory(tiny_ocr, tmp_path):
     assert result.returncode == 2 and "as the OCR reads it" in result.stderr and "lacks Z" in result.stderr
     both = _seepp("plan", "Spell the word MATE", "--image", png, "--scene", video["video_id"])
     assert both.returncode == 2 and "not both" in both.stderr
+
+
+def test_bench_ocr_reports_both_batch_sizes(tiny_ocr, ci_dataset):
+    result = _seepp("bench", "ocr", "--model", tiny_ocr["dir"], "--manifests", ci_dataset, "--frames", 8, "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [r["batch"] for r in rows] == [1, 64] and all(r["frames"] == 8 and r["frames_per_s"] > 0 for r in rows)
