@@ -40,6 +40,7 @@ stages:
       - seepp/sim
       - seepp/data/manifest.py
       - seepp/data/splits.py
+      - seepp/training.py
       - seepp/tracking.py
       - data/manifests
     params:
@@ -61,6 +62,7 @@ stages:
       - seepp/data/splits.py
       - seepp/language/grammar.py
       - seepp/config.py
+      - seepp/training.py
       - seepp/tracking.py
       - data/manifests
     params:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from seepp import training
 from seepp.config import require, section
 from seepp.data.manifest import video_objects
 from seepp.errors import SeeppError
@@ -149,10 +150,6 @@ def _new_model(tokenizer, params: PlannerParams, max_length: int):
     return GPT2LMHeadModel(config)
 
 
-def _device() -> torch.device:
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-
-
 def _batches(encoded: list[tuple[list[int], int]], batch_size: int, pad_id: int, rng: random.Random):
     """(input_ids, attention_mask, labels) with the loss on the plan only, not the prompt."""
     order = list(range(len(encoded)))
@@ -189,14 +186,12 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     max_length = max(len(ids) for ids, _ in encoded) + 16
     if not params.base_model:
         model = _new_model(tokenizer, params, max_length)
-    device = _device()
+    device = training.device()
     model.to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=params.learning_rate, weight_decay=0.01)
     steps_per_epoch = math.ceil(len(encoded) / params.batch_size)
     total = params.epochs * steps_per_epoch
-    warmup = max(1, total // 20)
-    schedule = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
-        optimizer, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * s / total)))
+    schedule = training.warmup_cosine(optimizer, total)
     model.train()
     step, losses = 0, []
     with progress_bar("planner", total=total, enabled=show_progress) as advance:
@@ -293,7 +288,7 @@ class Planner:
         if not (model_dir / "config.json").is_file():
             raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner`")
         self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
-        self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(_device()).eval()
+        self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
         self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
 
     def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,

@@ -62,15 +62,12 @@ def evaluate(reader: OcrReader, data: FrameSet, blur_sigmas: tuple[float, ...]) 
         seen = images if sigma == 0 else gaussian_blur(images, sigma)
         readings = reader.read_tensor(seen)
         board, inventory = board_scores(readings, data.boards), inventory_scores(readings, data.scenes)
+        summary = {key: board["all_slots"][key] for key in ("letter", "color", "both")}
+        summary |= {"occupied_both": board["occupied_slots"]["both"], "inventory_f1": inventory["f1"]}
         if sigma == 0:
             metrics["clean"] = {"board": board, "inventory": inventory}
         else:
-            metrics.setdefault("blur", {})[f"sigma_{sigma:g}"] = {
-                "letter": board["all_slots"]["letter"], "color": board["all_slots"]["color"],
-                "both": board["all_slots"]["both"], "occupied_both": board["occupied_slots"]["both"],
-                "inventory_f1": inventory["f1"]}
-        curve.append({"sigma": sigma, "letter": board["all_slots"]["letter"], "color": board["all_slots"]["color"],
-                      "both": board["all_slots"]["both"], "occupied_both": board["occupied_slots"]["both"],
-                      "inventory_f1": inventory["f1"]})
+            metrics.setdefault("blur", {})[f"sigma_{sigma:g}"] = summary
+        curve.append({"sigma": sigma, **summary})
     return metrics, curve
 

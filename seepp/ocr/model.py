@@ -151,7 +151,8 @@ def _objects(letter_logits: torch.Tensor, color_logits: torch.Tensor) -> tuple[l
     color classifier's best among the 6 (so a letter read always has a color)."""
     confidence, letters = letter_logits.softmax(-1).max(-1)
     colors = color_logits[:, :EMPTY_COLOR].argmax(-1)
-    objects = [None if int(l) == EMPTY_LETTER else Obj(COLORS[int(c)], LETTERS[int(l)]) for l, c in zip(letters, colors)]
+    objects = [None if int(letter) == EMPTY_LETTER else Obj(COLORS[int(color)], LETTERS[int(letter)])
+               for letter, color in zip(letters, colors)]
     return objects, confidence.tolist()
 
 

@@ -12,6 +12,7 @@ import pyarrow.compute as pc
 import torch
 from torch.nn import functional as F
 
+from seepp import training
 from seepp.config import require, section
 from seepp.data.frames import MODEL_SIZE, decode_frames
 from seepp.data.manifest import video_objects
@@ -163,14 +164,12 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
     generator = torch.Generator().manual_seed(params.seed)
     images = ocr_model.images_to_tensor(data.images)
     targets = _targets(data)
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = training.device()
     net = ocr_model.OcrNet(params.locator_width, params.glyph_width, params.hidden).to(device)
     optimizer = torch.optim.AdamW(net.parameters(), lr=params.learning_rate, weight_decay=1e-4)
     steps_per_epoch = math.ceil(len(data) / params.batch_size)
     total = params.epochs * steps_per_epoch
-    warmup = max(1, total // 20)
-    schedule = torch.optim.lr_scheduler.LambdaLR(  # linear warm-up, then cosine decay
-        optimizer, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * s / total)))
+    schedule = training.warmup_cosine(optimizer, total)
     net.train()
     step, epoch_losses = 0, []
     with progress_bar("ocr", total=total, enabled=show_progress) as advance:
