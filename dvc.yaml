@@ -75,6 +75,32 @@ stages:
     metrics:
       - metrics/ocr.json:
           cache: false
+  text_encoder:
+    cmd: python stages/text_encoder.py
+    deps:
+      - stages/text_encoder.py
+      - seepp/language/__init__.py
+      - seepp/language/encoders.py
+      - seepp/language/glyph_clip.py
+      - seepp/language/grammar.py
+      - seepp/sim/world.py
+      - seepp/ocr/model.py
+      - seepp/ocr/train.py
+      - seepp/ocr/geometry.py
+      - seepp/data/frames.py
+      - seepp/data/manifest.py
+      - seepp/data/splits.py
+      - seepp/training.py
+      - seepp/tracking.py
+      - data/manifests
+    params:
+      - seed
+      - text_encoder
+    outs:
+      - models/text_encoder
+    metrics:
+      - metrics/text_encoder.json:
+          cache: false
 
 plots:
   - ocr_blur:

@@ -39,3 +39,13 @@ ocr:  # trained on the random split's training frames whatever `split` says; sco
   blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
   noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
   eval_blur_sigmas: [0.5, 1.0, 1.5]
+
+text_encoder:  # the frozen text encoder ECSM embeds instructions with
+  name: clip  # clip | minilm | onehot
+  model: seepp-glyph-clip  # an open_clip model (clip only)
+  pretrained: null  # an open_clip tag (needs the model hub) or a checkpoint path; null: pretrain the glyph CLIP here
+  glyph_clip:  # See-PP's own small CLIP, pretrained on rendered glyph/caption pairs
+    steps: 1500
+    batch_size: 128
+    learning_rate: 0.002
+    eval_images: 1560  # held-out glyph renders for the zero-shot measure

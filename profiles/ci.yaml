@@ -14,3 +14,8 @@ planner:
 ocr:
   epochs: 40
   batch_size: 32
+text_encoder:
+  glyph_clip:
+    steps: 40
+    batch_size: 48
+    eval_images: 156

@@ -18,3 +18,7 @@ ocr:
   glyph_width: 32
   epochs: 20
   batch_size: 128
+text_encoder:
+  glyph_clip:
+    steps: 20000
+    batch_size: 512

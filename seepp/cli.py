@@ -13,6 +13,7 @@ from rich.table import Table
 from seepp.config import DATA_METRICS, MANIFEST_DIR, PARAMS_FILE, RAW_DIR, load_params
 from seepp.errors import SeeppError, run_or_exit
 from seepp.files import write_json
+from seepp.language import TEXT_ENCODER_DIR
 from seepp.ocr import OCR_DIR
 
 app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.",
@@ -152,6 +153,48 @@ def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL 
     console = Console()
     console.print(table)
     console.print("inventory: " + (", ".join(o.text for o in reading.inventory) or "(nothing read)"))
+
+
+@app.command()
+def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
+          top: int = typer.Option(5, help="how many nearest concepts to print"),
+          encoder_dir: Path = typer.Option(TEXT_ENCODER_DIR, "--encoder", help="text_encoder stage's folder"),
+          params: Path = ParamsOption, manifests: Path = typer.Option(MANIFEST_DIR, help="manifests (one-hot only)"),
+          as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Embed a text with the pipeline's text encoder and print the nearest of the 156 scene
+    objects ("the purple F", ...) by cosine similarity."""
+    import torch
+
+    from seepp.language.encoders import load_encoder, read_spec, training_concepts
+    from seepp.language.glyph_clip import scene_objects_texts
+
+    if top < 1:
+        raise SeeppError("--top must be at least 1")
+    spec, concepts = read_spec(encoder_dir), None
+    if spec["name"] == "onehot":
+        from seepp.data.manifest import read_videos
+        from seepp.data.splits import split_name, train_test
+
+        train, _ = train_test(read_videos(manifests).to_pylist(), split_name(load_params(params)))
+        concepts = training_concepts(train)
+    encoder = load_encoder(spec, concepts)
+    objects, texts = scene_objects_texts()
+    if concepts is not None:  # CSM's dictionary holds concepts ("purple F"), not sentences
+        texts = [o.concept for o in objects]
+    vectors = encoder.encode([text, *texts])
+    norms = vectors.norm(dim=1).clamp_min(1e-12)
+    similarity = (vectors[1:] @ vectors[0]) / (norms[1:] * norms[0])
+    best = torch.argsort(similarity, descending=True, stable=True)[:top].tolist()
+    rows = [{"object": texts[i], "similarity": round(float(similarity[i]), 4)} for i in best]
+    if as_json:
+        typer.echo(json.dumps({"text": text, "encoder": encoder.identity, "nearest": rows}, indent=2))
+        return
+    table = Table(title=f"{text!r} with {encoder.identity}")
+    table.add_column("nearest")
+    table.add_column("cosine", justify="right")
+    for row in rows:
+        table.add_row(row["object"], f"{row['similarity']:.4f}")
+    Console().print(table)
 
 
 @bench_app.command("plan")

@@ -1,0 +1,62 @@
+"""DVC stage `text_encoder`: the frozen text encoder ECSM embeds instructions with.
+
+`clip` with no `pretrained`: pretrain See-PP's glyph CLIP on rendered glyph/caption pairs
+(models/text_encoder/glyph_clip.pt), then measure its zero-shot reading of held-out glyphs
+and of letters cut from the random split's test frames (metrics/text_encoder.json).
+`clip` with a tag or a checkpoint: load it and measure the same. `minilm`, `onehot`: text
+only, nothing to train here. In every case models/text_encoder/encoder.json says which.
+"""
+
+from seepp.config import MANIFEST_DIR, load_params
+from seepp.data.manifest import read_frames, read_videos
+from seepp.data.splits import train_test
+from seepp.errors import run_or_exit
+from seepp.files import write_json
+from seepp.language import SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
+from seepp.language.encoders import ClipEncoder, MiniLMEncoder, TextEncoderParams
+from seepp.language.glyph_clip import (GLYPH_CLIP_FILE, GlyphClipParams, held_out_glyphs, pretrain_glyph_clip,
+                                       scene_crops, zero_shot)
+from seepp.tracking import tracked_run
+
+
+def main():
+    params = load_params()
+    choice = TextEncoderParams.from_params(params)
+    TEXT_ENCODER_DIR.mkdir(parents=True, exist_ok=True)
+    for stale in TEXT_ENCODER_DIR.iterdir():  # a DVC out: only what this run makes
+        stale.unlink()
+    spec, metrics = {"name": choice.name}, {"encoder": choice.name}
+    with tracked_run("text_encoder", {"seed": params["seed"], "text_encoder": params["text_encoder"]}) as run:
+        if choice.name == "clip":
+            glyph = GlyphClipParams.from_params(params)
+            pretrained = choice.pretrained
+            if pretrained is None:
+                metrics["pretraining"] = pretrain_glyph_clip(glyph, TEXT_ENCODER_DIR, run)
+                pretrained = str(TEXT_ENCODER_DIR / GLYPH_CLIP_FILE)
+            encoder = ClipEncoder(choice.model, pretrained, cache_dir=None)
+            spec |= {"model": choice.model, "pretrained": pretrained, "identity": encoder.identity, "dim": encoder.dim}
+            _, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
+            crops = scene_crops(read_frames(MANIFEST_DIR), test)
+            metrics["zero_shot"] = {
+                "held_out_glyphs": zero_shot(encoder.model, encoder.tokenizer, *held_out_glyphs(glyph.eval_images, glyph.seed)),
+                **{f"scene_{kind}": zero_shot(encoder.model, encoder.tokenizer, *crops[kind]) for kind in crops},
+                "how": "nearest of the 156 texts 'the {color} {L}'; held-out glyphs in fonts training never used; "
+                       "scene crops: 16 px around each letter of the random split's test videos, initial frame "
+                       "(letters at any angle) and final frame (the word on the board)"}
+        else:
+            encoder = MiniLMEncoder(cache_dir=None) if choice.name == "minilm" else None
+            spec |= {"identity": encoder.identity, "dim": encoder.dim} if encoder else {}
+            metrics["zero_shot"] = "n/a: a text-only encoder"
+        run.log_metrics(metrics)
+    write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
+    write_json(TEXT_ENCODER_METRICS, metrics)
+    if isinstance(metrics["zero_shot"], dict):
+        glyphs, scene = metrics["zero_shot"]["held_out_glyphs"], metrics["zero_shot"]["scene_on_board"]
+        print(f"text_encoder: glyph CLIP zero-shot, held-out glyphs {glyphs['both']}% letter and color, "
+              f"scene letters on the board {scene.get('both', 'n/a')}%")
+    else:
+        print(f"text_encoder: {choice.name}")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)
