@@ -2,6 +2,7 @@
 # Other profiles (profiles/*.yaml) override these keys through `dvc exp run -S`.
 seed: 0
 split: random  # random | unseen: which split the training stages use
+model: ecsm  # ecsm | ecsm_noplan | csm | svg_lp: the video model the train stage trains
 
 data:
   n_videos: 600
@@ -45,7 +46,27 @@ text_encoder:  # the frozen text encoder ECSM embeds instructions with
   model: seepp-glyph-clip  # an open_clip model (clip only)
   pretrained: null  # an open_clip tag (needs the model hub) or a checkpoint path; null: pretrain the glyph CLIP here
   glyph_clip:  # See-PP's own small CLIP, pretrained on rendered glyph/caption pairs
-    steps: 1500
+    steps: 2500
     batch_size: 128
-    learning_rate: 0.002
-    eval_images: 1560  # held-out glyph renders for the zero-shot measure
+    learning_rate: 0.001
+    pool_size: 16384  # glyphs kept rendered; batches are drawn from them
+    refresh: 32  # glyphs of the pool rendered anew each step
+    eval_images: 1560  # held-out glyph renders (each pose) for the zero-shot measure
+
+video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's published sizes)
+  mode: keyframe  # keyframe (5 frames a video) | dense (every frame)
+  g_dim: 64  # the encoder's output (SVG-LP: 128)
+  z_dim: 10
+  rnn_size: 128  # LSTM width (SVG-LP: 256)
+  predictor_layers: 2
+  prior_layers: 1  # of the Gaussian-LSTM prior and posterior
+  nf: 32  # the encoder's first width (SVG-LP: 64)
+  n_slots: 32  # ECSM's concept slots (CSM has one per concept of its dictionary)
+  slot_dim: 8
+  concept_dim: 32  # each constituent's composed concept vector c^j
+  beta: 0.0001
+  learning_rate: 0.002
+  beta1: 0.9
+  batch_size: 16
+  epochs: 60
+  checkpoint_every: 200  # steps

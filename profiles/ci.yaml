@@ -18,4 +18,16 @@ text_encoder:
   glyph_clip:
     steps: 40
     batch_size: 48
+    pool_size: 256
+    refresh: 16
     eval_images: 156
+video:
+  g_dim: 32
+  rnn_size: 32
+  nf: 8
+  n_slots: 8
+  slot_dim: 4
+  concept_dim: 8
+  batch_size: 8
+  epochs: 4
+  checkpoint_every: 5

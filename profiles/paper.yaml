@@ -22,3 +22,14 @@ text_encoder:
   glyph_clip:
     steps: 20000
     batch_size: 512
+    pool_size: 131072
+    refresh: 256
+video:
+  g_dim: 128
+  rnn_size: 256
+  nf: 64
+  n_slots: 64
+  concept_dim: 64
+  batch_size: 100
+  epochs: 300
+  checkpoint_every: 500

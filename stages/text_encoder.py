@@ -14,8 +14,8 @@ from seepp.errors import run_or_exit
 from seepp.files import write_json
 from seepp.language import SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
 from seepp.language.encoders import ClipEncoder, MiniLMEncoder, TextEncoderParams
-from seepp.language.glyph_clip import (GLYPH_CLIP_FILE, GlyphClipParams, held_out_glyphs, pretrain_glyph_clip,
-                                       scene_crops, zero_shot)
+from seepp.language.glyph_clip import (GLYPH_CLIP_FILE, UPRIGHT_ANGLE, GlyphClipParams, held_out_glyphs,
+                                       pretrain_glyph_clip, scene_crops, zero_shot)
 from seepp.tracking import tracked_run
 
 
@@ -23,8 +23,6 @@ def main():
     params = load_params()
     choice = TextEncoderParams.from_params(params)
     TEXT_ENCODER_DIR.mkdir(parents=True, exist_ok=True)
-    for stale in TEXT_ENCODER_DIR.iterdir():  # a DVC out: only what this run makes
-        stale.unlink()
     spec, metrics = {"name": choice.name}, {"encoder": choice.name}
     with tracked_run("text_encoder", {"seed": params["seed"], "text_encoder": params["text_encoder"]}) as run:
         if choice.name == "clip":
@@ -38,9 +36,12 @@ def main():
             _, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
             crops = scene_crops(read_frames(MANIFEST_DIR), test)
             metrics["zero_shot"] = {
-                "held_out_glyphs": zero_shot(encoder.model, encoder.tokenizer, *held_out_glyphs(glyph.eval_images, glyph.seed)),
+                **{f"held_out_glyphs_{pose}": zero_shot(
+                    encoder.model, encoder.tokenizer, *held_out_glyphs(glyph.eval_images, glyph.seed, pose == "upright"))
+                   for pose in ("upright", "any_angle")},
                 **{f"scene_{kind}": zero_shot(encoder.model, encoder.tokenizer, *crops[kind]) for kind in crops},
-                "how": "nearest of the 156 texts 'the {color} {L}'; held-out glyphs in fonts training never used; "
+                "how": "nearest of the 156 texts 'the {color} {L}'; held-out glyphs in fonts training never used, "
+                       f"upright (within {UPRIGHT_ANGLE:g} degrees) or at any angle; "
                        "scene crops: 16 px around each letter of the random split's test videos, initial frame "
                        "(letters at any angle) and final frame (the word on the board)"}
         else:
@@ -51,9 +52,11 @@ def main():
     write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
     write_json(TEXT_ENCODER_METRICS, metrics)
     if isinstance(metrics["zero_shot"], dict):
-        glyphs, scene = metrics["zero_shot"]["held_out_glyphs"], metrics["zero_shot"]["scene_on_board"]
-        print(f"text_encoder: glyph CLIP zero-shot, held-out glyphs {glyphs['both']}% letter and color, "
-              f"scene letters on the board {scene.get('both', 'n/a')}%")
+        shot = metrics["zero_shot"]
+        print(f"text_encoder: glyph CLIP zero-shot letter and color, held-out glyphs upright "
+              f"{shot['held_out_glyphs_upright']['both']}%, at any angle {shot['held_out_glyphs_any_angle']['both']}%; "
+              f"scene letters on the board {shot['scene_on_board'].get('both', 'n/a')}%, "
+              f"on the table {shot['scene_off_board'].get('both', 'n/a')}%")
     else:
         print(f"text_encoder: {choice.name}")
 

@@ -64,7 +64,8 @@ def test_clip_loads_a_local_checkpoint_through_open_clip(tmp_path):
 def test_a_tiny_glyph_clip_pretraining_run_learns_and_loads_through_open_clip(tmp_path):
     from seepp.language.glyph_clip import GLYPH_CLIP_FILE, GlyphClipParams, pretrain_glyph_clip
 
-    params = GlyphClipParams(seed=0, steps=40, batch_size=48, learning_rate=2e-3, eval_images=8)
+    params = GlyphClipParams(seed=0, steps=40, batch_size=48, learning_rate=2e-3, eval_images=8, pool_size=96,
+                             refresh=8)
     summary = pretrain_glyph_clip(params, tmp_path, show_progress=False)
     assert summary["final_loss"] < summary["first_loss"] - 0.3
     encoder = ClipEncoder(GLYPH_CLIP, str(tmp_path / GLYPH_CLIP_FILE), cache_dir=None)
@@ -84,7 +85,8 @@ def test_glyph_renders_and_scene_crops_carry_their_labels(ci_dataset):
     crops = scene_crops(read_frames(ci_dataset), test)
     assert crops["off_board"][0].shape == (6 * len(test), 3, 16, 16)
     on_board = crops["on_board"][1]
-    assert ["".join(letter for _, letter in on_board[4 * k:4 * k + 4]) for k in range(len(test))] == [v["word"] for v in test]
+    words = ["".join(letter for _, letter in on_board[4 * k:4 * k + 4]) for k in range(len(test))]
+    assert words == [v["word"] for v in test]
 
 
 def test_embed_cli_prints_the_nearest_objects(tmp_path):
@@ -98,6 +100,7 @@ def test_embed_cli_prints_the_nearest_objects(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
     nearest = json.loads(result.stdout)["nearest"]
     assert len(nearest) == 3 and nearest[0]["object"] == "the purple F" and nearest[0]["similarity"] > 0.99
-    missing = subprocess.run([sys.executable, "-m", "seepp.cli", "embed", "the purple F", "--encoder", str(tmp_path / "no")],
+    missing = subprocess.run([sys.executable, "-m", "seepp.cli", "embed", "the purple F",
+                              "--encoder", str(tmp_path / "no")],
                              capture_output=True, text=True, cwd=REPO, check=False)
     assert missing.returncode == 2 and "dvc repro text_encoder" in missing.stderr

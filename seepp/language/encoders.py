@@ -32,9 +32,12 @@ ENCODERS = ("clip", "minilm", "onehot")
 CACHE_DIR = Path(os.environ.get("SEEPP_CACHE", Path.home() / ".cache" / "seepp")) / "text_embeddings"
 # See-PP's own small CLIP, pretrained in the pipeline on rendered glyphs and captions.
 GLYPH_CLIP = "seepp-glyph-clip"
-GLYPH_CLIP_CONFIG = {  # small enough to pretrain on 2 CPU cores in minutes
+# Small enough to pretrain on 2 CPU cores in minutes. The image tower is open_clip's
+# ModifiedResNet (CLIP's RN50 design, 1 block a stage): from scratch it learns letter shapes
+# far sooner than a ViT of the same cost, which read colors and not letters in 1500 steps.
+GLYPH_CLIP_CONFIG = {
     "embed_dim": 96,
-    "vision_cfg": {"image_size": 32, "layers": 3, "width": 96, "head_width": 32, "patch_size": 8},
+    "vision_cfg": {"image_size": 32, "layers": [1, 1, 1, 1], "width": 16},
     "text_cfg": {"context_length": 12, "vocab_size": 49408, "width": 96, "heads": 3, "layers": 3},
 }
 
@@ -179,7 +182,8 @@ class TextEncoderParams:
             raise SeeppError(f"params: text_encoder.name must be one of {', '.join(ENCODERS)}, got {name!r}")
         pretrained = values.get("pretrained")
         if pretrained is not None and not isinstance(pretrained, str):
-            raise SeeppError(f"params: text_encoder.pretrained must be an open_clip tag, a path or null, got {pretrained!r}")
+            raise SeeppError("params: text_encoder.pretrained must be an open_clip tag, a path or null, "
+                             f"got {pretrained!r}")
         return cls(name, require(values, "model", str, "text_encoder"), pretrained)
 
 

@@ -24,7 +24,7 @@ from seepp.config import require, section
 from seepp.errors import SeeppError
 from seepp.language.encoders import GLYPH_CLIP, GLYPH_CLIP_CONFIG, register_glyph_clip
 from seepp.language.grammar import COLORS, LETTERS, Obj
-from seepp.sim.world import BOARD_RGBA, RGB, TABLE_RGBA
+from seepp.sim.world import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA
 
 FONT_DIR = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
 TRAIN_FONTS = ("DejaVuSans.ttf", "DejaVuSans-Bold.ttf", "DejaVuSans-Oblique.ttf", "DejaVuSansMono.ttf",
@@ -38,6 +38,14 @@ ALL_COLORS = {**RGB, **OTHER_COLORS}
 CAPTIONS = ("a {color} letter {letter}", "the {color} {letter}", "{color} {letter}",
             "a picture of a {color} {letter}", "the letter {letter} in {color}")
 GLYPH_CLIP_FILE = "glyph_clip.pt"
+# Letters on the board stand upright, those on the table lie at any angle. Rotation makes
+# letters far harder to learn from scratch (N/Z, M/W, b/q): with every glyph at any angle the
+# letter was not learned at all in 1500 steps; with half of them upright it is learned first
+# upright and then carried over to the turned ones.
+UPRIGHT_ANGLE = 15.0
+UPRIGHT_SHARE = 0.5
+NEIGHBOUR_SHARE = 0.3  # glyphs with other letters beside them, as in the next board slots
+LOW_RES_SHARE = 0.4  # glyphs drawn at 10-20 px and enlarged
 
 
 @dataclass(frozen=True)
@@ -47,13 +55,19 @@ class GlyphClipParams:
     batch_size: int
     learning_rate: float
     eval_images: int
+    pool_size: int  # glyphs kept rendered; each step draws its batch from them
+    refresh: int  # glyphs of the pool rendered anew each step
 
     @classmethod
     def from_params(cls, params: dict) -> GlyphClipParams:
         glyph = section(section(params, "text_encoder"), "glyph_clip")
-        values = {name: require(glyph, name, int, "text_encoder.glyph_clip") for name in ("steps", "batch_size", "eval_images")}
+        values = {name: require(glyph, name, int, "text_encoder.glyph_clip")
+                  for name in ("steps", "batch_size", "eval_images", "pool_size", "refresh")}
         if min(values.values()) < 1:
-            raise SeeppError("params: text_encoder.glyph_clip steps, batch_size and eval_images must be positive")
+            raise SeeppError("params: text_encoder.glyph_clip steps, batch_size, eval_images, pool_size and refresh "
+                             "must be positive")
+        if max(values["refresh"], values["batch_size"]) > values["pool_size"]:
+            raise SeeppError("params: text_encoder.glyph_clip refresh and batch_size cannot exceed pool_size")
         rate = require(glyph, "learning_rate", float, "text_encoder.glyph_clip")
         if rate <= 0:
             raise SeeppError(f"params: text_encoder.glyph_clip.learning_rate must be positive, got {rate}")
@@ -67,46 +81,79 @@ def _jittered(rgb, rng: np.random.Generator) -> tuple[int, ...]:
 
 
 def _background(size: int, rng: np.random.Generator) -> Image.Image:
-    kind = rng.integers(4)
+    kind = rng.integers(5)
     if kind == 0:
         return Image.new("RGB", (size, size), _jittered(TABLE_RGBA[:3], rng))
-    if kind == 1:
-        return Image.new("RGB", (size, size), _jittered(BOARD_RGBA[:3], rng))
+    if kind == 1:  # the board seen from a slot: a dark band on the table, light lines between the slots
+        image = Image.new("RGB", (size, size), _jittered(TABLE_RGBA[:3], rng))
+        draw = ImageDraw.Draw(image)
+        top = rng.uniform(-0.1, 0.2) * size
+        draw.rectangle((0, top, size, top + rng.uniform(0.7, 1.0) * size), fill=_jittered(BOARD_RGBA[:3], rng))
+        line = _jittered(SLOT_LINE_RGBA[:3], rng)
+        for side in (-1, 1):
+            x = size / 2 + side * rng.uniform(0.38, 0.5) * size
+            draw.line((x, 0, x, size), fill=line, width=max(1, size // 32))
+        return image
     if kind == 2:
+        return Image.new("RGB", (size, size), _jittered(BOARD_RGBA[:3], rng))
+    if kind == 3:
         return Image.new("RGB", (size, size), tuple(int(v) for v in rng.integers(0, 256, 3)))
     noise = rng.normal(rng.uniform(60, 200), rng.uniform(5, 40), (size, size, 3))
     return Image.fromarray(np.clip(noise, 0, 255).astype(np.uint8))
 
 
-def render_glyph(letter: str, color: str, font_file: str, rng: np.random.Generator, size: int) -> Image.Image:
-    """One letter, drawn at twice the size and shrunk (anti-aliased), turned by any angle."""
-    big = 2 * size
-    font = ImageFont.truetype(str(FONT_DIR / font_file), int(big * rng.uniform(0.45, 0.8)))
-    layer = Image.new("L", (big, big), 0)
+def _draw_centred(layer: Image.Image, letter: str, font, offset) -> None:
     draw = ImageDraw.Draw(layer)
     left, top, right, bottom = draw.textbbox((0, 0), letter, font=font)
+    x = (layer.width - (right - left)) / 2 - left + offset[0]
+    y = (layer.height - (bottom - top)) / 2 - top + offset[1]
+    draw.text((x, y), letter, fill=255, font=font)
+
+
+def render_glyph(letter: str, color: str, font_file: str, rng: np.random.Generator, size: int,
+                 max_angle: float = 180.0) -> Image.Image:
+    """One letter, drawn at twice the size and shrunk (anti-aliased), turned by up to max_angle degrees.
+
+    Some look the way a letter cut from a 64 px scene frame does: neighbours in the next
+    board slots showing at the edges, or drawn small and enlarged (the OCR's crops are
+    16 px, a board letter about 9 px tall)."""
+    big = 2 * size
+    font = ImageFont.truetype(str(FONT_DIR / font_file), int(big * rng.uniform(0.45, 0.8)))
     shift = rng.uniform(-0.12, 0.12, 2) * big
-    draw.text(((big - (right - left)) / 2 - left + shift[0], (big - (bottom - top)) / 2 - top + shift[1]),
-              letter, fill=255, font=font)
-    layer = layer.rotate(rng.uniform(-180, 180), resample=Image.BILINEAR)
+    layer, neighbours = Image.new("L", (big, big), 0), Image.new("L", (big, big), 0)
+    _draw_centred(layer, letter, font, shift)
+    if rng.random() < NEIGHBOUR_SHARE:
+        pitch = rng.uniform(0.6, 0.85) * big
+        for side in (-1, 1):
+            _draw_centred(neighbours, LETTERS[rng.integers(len(LETTERS))], font, (shift[0] + side * pitch, shift[1]))
+    angle = rng.uniform(-max_angle, max_angle)
+    layer, neighbours = (x.rotate(angle, resample=Image.BILINEAR) for x in (layer, neighbours))
     ink = _jittered(ALL_COLORS[color], rng)
     image = _background(big, rng)
     while np.abs(np.asarray(image, dtype=float).mean((0, 1)) - ink).sum() < 90:  # a letter one can see
         image = _background(big, rng)
+    other = tuple(ALL_COLORS)[rng.integers(len(ALL_COLORS))]
+    image.paste(Image.new("RGB", (big, big), _jittered(ALL_COLORS[other], rng)), (0, 0), neighbours)
     image.paste(Image.new("RGB", (big, big), ink), (0, 0), layer)
-    image = image.resize((size, size), Image.BOX)
+    if rng.random() < LOW_RES_SHARE:
+        small = int(rng.integers(10, 21))
+        image = image.resize((small, small), Image.BOX).resize((size, size), Image.BILINEAR)
+    else:
+        image = image.resize((size, size), Image.BOX)
     if rng.random() < 0.5:
         image = image.filter(ImageFilter.GaussianBlur(rng.uniform(0.3, 1.2)))
     return image
 
 
 def glyph_batch(n: int, rng: np.random.Generator, fonts: tuple[str, ...], colors: tuple[str, ...],
-                size: int) -> tuple[torch.Tensor, list[tuple[str, str]], list[str]]:
-    """n random glyph images [n, 3, size, size] in [0, 1], their (color, letter), their captions."""
+                size: int, upright: float = UPRIGHT_SHARE) -> tuple[torch.Tensor, list[tuple[str, str]], list[str]]:
+    """n random glyph images [n, 3, size, size] in [0, 1], their (color, letter), their captions.
+    A share `upright` of them stands within UPRIGHT_ANGLE of upright, the rest at any angle."""
     images, labels, captions = [], [], []
     for _ in range(n):
         letter, color = LETTERS[rng.integers(len(LETTERS))], colors[rng.integers(len(colors))]
-        image = render_glyph(letter, color, fonts[rng.integers(len(fonts))], rng, size)
+        max_angle = UPRIGHT_ANGLE if rng.random() < upright else 180.0
+        image = render_glyph(letter, color, fonts[rng.integers(len(fonts))], rng, size, max_angle)
         images.append(torch.from_numpy(np.array(image)).permute(2, 0, 1))
         labels.append((color, letter))
         captions.append(CAPTIONS[rng.integers(len(CAPTIONS))].format(color=color, letter=letter))
@@ -123,7 +170,11 @@ def normalize(images: torch.Tensor) -> torch.Tensor:
 
 
 def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_progress: bool = True) -> dict:
-    """Contrastive pretraining on freshly rendered batches; saves out_dir/glyph_clip.pt."""
+    """Contrastive pretraining; saves out_dir/glyph_clip.pt.
+
+    Rendering a glyph costs about as much as a training step spends on it, so batches come
+    from a pool of rendered glyphs of which `refresh` are rendered anew each step: over a run
+    the model sees pool_size + steps * refresh distinct images at a fraction of the cost."""
     import open_clip
     from open_clip.loss import ClipLoss
 
@@ -140,12 +191,17 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
     schedule = training.warmup_cosine(optimizer, params.steps)
     contrastive = ClipLoss()
     colors = tuple(ALL_COLORS)
+    pool, _, captions = glyph_batch(params.pool_size, rng, TRAIN_FONTS, colors, size)
+    tokens = tokenizer(captions)
     model.train()
     losses = []
     with progress_bar("glyph clip", total=params.steps, enabled=show_progress) as advance:
         for step in range(params.steps):
-            images, _, captions = glyph_batch(params.batch_size, rng, TRAIN_FONTS, colors, size)
-            out = model(normalize(images.to(device)), tokenizer(captions).to(device))
+            fresh = torch.from_numpy(rng.choice(params.pool_size, params.refresh, replace=False))
+            pool[fresh], _, captions = glyph_batch(params.refresh, rng, TRAIN_FONTS, colors, size)
+            tokens[fresh] = tokenizer(captions)
+            batch = torch.from_numpy(rng.choice(params.pool_size, params.batch_size, replace=False))
+            out = model(normalize(pool[batch].to(device)), tokens[batch].to(device))
             loss = contrastive(out["image_features"], out["text_features"], out["logit_scale"])
             optimizer.zero_grad()
             loss.backward()
@@ -160,7 +216,9 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.save(model.cpu().state_dict(), out_dir / GLYPH_CLIP_FILE)
     tail = max(1, params.steps // 10)
-    return {"steps": params.steps, "batch_size": params.batch_size, "first_loss": round(float(np.mean(losses[:tail])), 4),
+    return {"steps": params.steps, "batch_size": params.batch_size,
+            "distinct_images": params.pool_size + params.steps * params.refresh,
+            "first_loss": round(float(np.mean(losses[:tail])), 4),
             "final_loss": round(float(np.mean(losses[-tail:])), 4),
             "parameters": sum(p.numel() for p in model.parameters())}
 
@@ -199,10 +257,10 @@ def zero_shot(model, tokenizer, images: torch.Tensor, labels: list[tuple[str, st
     return _accuracy(predicted, labels)
 
 
-def held_out_glyphs(n: int, seed: int) -> tuple[torch.Tensor, list[tuple[str, str]]]:
-    """Glyph renders in fonts training never used, in the scene's 6 colors."""
-    images, labels, _ = glyph_batch(n, np.random.default_rng(seed + 1), HELD_OUT_FONTS, COLORS,
-                                    GLYPH_CLIP_CONFIG["vision_cfg"]["image_size"])
+def held_out_glyphs(n: int, seed: int, upright: bool) -> tuple[torch.Tensor, list[tuple[str, str]]]:
+    """Glyph renders in fonts training never used, in the scene's 6 colors, upright or at any angle."""
+    images, labels, _ = glyph_batch(n, np.random.default_rng(seed + 1 + upright), HELD_OUT_FONTS, COLORS,
+                                    GLYPH_CLIP_CONFIG["vision_cfg"]["image_size"], upright=float(upright))
     return images, labels
 
 
