@@ -102,6 +102,34 @@ stages:
       - metrics/text_encoder.json:
           cache: false
 
+  train:
+    cmd: python stages/train.py
+    deps:
+      - stages/train.py
+      - seepp/video
+      - seepp/language/encoders.py
+      - seepp/language/grammar.py
+      - seepp/data/frames.py
+      - seepp/data/manifest.py
+      - seepp/data/splits.py
+      - seepp/config.py
+      - seepp/training.py
+      - seepp/tracking.py
+      - data/manifests
+      - models/text_encoder
+    params:
+      - seed
+      - split
+      - model
+      - video
+    outs:
+      - models/video
+      - metrics/train_loss.json:
+          cache: false
+    metrics:
+      - metrics/train.json:
+          cache: false
+
 plots:
   - ocr_blur:
       title: OCR accuracy on test keyframes under Gaussian blur (sigma 0 = clean)
@@ -109,3 +137,9 @@ plots:
       x: sigma
       y:
         metrics/ocr_blur.json: [letter, color, both, occupied_both, inventory_f1]
+  - train_loss:
+      title: Video model training loss (per step, thinned)
+      template: linear
+      x: step
+      y:
+        metrics/train_loss.json: [mse, kl]

@@ -29,7 +29,7 @@ def bench_render(params: dict, n_videos: int) -> list[dict]:
                 "mode": mode, "videos": len(jobs), "frames": frames, "seconds": round(seconds, 3),
                 "videos_per_s": round(len(jobs) / seconds, 3), "frames_per_s": round(frames / seconds, 2),
                 "image_size": render.image_size,
-                "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+                "peak_rss_mib": _peak_mib(),
             })
     finally:
         world.close()
@@ -58,5 +58,91 @@ def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:
         seconds = time.perf_counter() - start
         rows.append({"batch": batch, "frames": len(images), "seconds": round(seconds, 3),
                      "frames_per_s": round(len(images) / seconds, 1),
-                     "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
+                     "peak_rss_mib": _peak_mib()})
+    return rows
+
+
+def _peak_mib() -> float:
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dict]:
+    """Training frames/s (forward + backward + Adam step) of each model at the params' sizes,
+    on real keyframe batches; peak memory of the process so far (GPU: of the step)."""
+    import torch
+
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.errors import SeeppError
+    from seepp.language.encoders import read_spec
+    from seepp.training import device
+    from seepp.video import MODELS
+    from seepp.video.conditioning import Conditioner
+    from seepp.video.data import read_sequences, to_float
+    from seepp.video.model import VideoModel, parameter_count
+    from seepp.video.train import StepVectors, VideoParams
+
+    train, _ = train_test(read_videos(manifest_dir).to_pylist(), "random")
+    base = VideoParams.from_params({**params, "model": "svg_lp"})
+    data = read_sequences(read_frames(manifest_dir), train[:base.batch_size], base.mode)
+    where = device()
+    rows = []
+    for kind in MODELS:
+        try:
+            spec = read_spec(encoder_dir) if MODELS[kind][0] == "text_encoder" else None
+            conditioner = Conditioner.build(kind, train, spec)
+        except SeeppError as error:  # no text encoder yet: the other models still measure
+            rows.append({"model": kind, "parameters": f"n/a: {error}"[:60], "batch": "", "frames": "",
+                         "seconds": "", "frames_per_s": "", "peak_mib": ""})
+            continue
+        video = VideoParams.from_params({**params, "model": kind})
+        model = VideoModel(video.model_config(conditioner)).to(where).train()
+        optimizer = torch.optim.Adam(model.parameters(), lr=video.learning_rate)
+        videos = torch.arange(len(data))
+        frames = to_float(data.frames[videos]).to(where)
+        vectors = StepVectors(conditioner, data)(videos)
+        vectors = None if vectors is None else vectors.to(where)
+        if where.type == "cuda":
+            torch.cuda.reset_peak_memory_stats()
+        for step in range(steps + 1):
+            if step == 1:  # the first step warms up
+                start = time.perf_counter()
+            out = model(frames, vectors)
+            optimizer.zero_grad()
+            out["loss"].backward()
+            optimizer.step()
+        if where.type == "cuda":
+            torch.cuda.synchronize()
+        seconds = time.perf_counter() - start
+        n_frames = steps * len(data) * (data.frames.shape[1] - 1)
+        rows.append({"model": kind, "parameters": parameter_count(model), "batch": len(data), "frames": n_frames,
+                     "seconds": round(seconds, 3), "frames_per_s": round(n_frames / seconds, 1),
+                     "peak_mib": round(torch.cuda.max_memory_allocated() / 2**20, 1) if where.type == "cuda"
+                     else _peak_mib()})
+    return rows
+
+
+def bench_imagine(model_dir, manifest_dir, repeats: int) -> list[dict]:
+    """Seconds to imagine a 4-step plan from a test video's first frame, 1 and 8 samples."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.language.grammar import parse_action
+    from seepp.video.data import read_sequences
+    from seepp.video.imagine import VideoPredictor, imagine
+
+    predictor = VideoPredictor(model_dir)
+    _, test = train_test(read_videos(manifest_dir).to_pylist(), "random")
+    video = test[0]
+    first = read_sequences(read_frames(manifest_dir, video["video_id"]), [video], "keyframe").frames[0, 0]
+    first = first.permute(1, 2, 0).numpy()
+    plan = [parse_action(text) for text in video["plan"]]
+    imagine(predictor, first, video["task"], plan, 1)  # warm-up
+    rows = []
+    for samples in (1, 8):
+        start = time.perf_counter()
+        for i in range(repeats):
+            frames = imagine(predictor, first, video["task"], plan, samples, seed=i)
+        seconds = (time.perf_counter() - start) / repeats
+        rows.append({"model": predictor.kind, "samples": samples, "frames": frames.shape[1] - 1,
+                     "seconds": round(seconds, 4), "peak_mib": _peak_mib()})
     return rows

@@ -15,6 +15,7 @@ from seepp.errors import SeeppError, run_or_exit
 from seepp.files import write_json
 from seepp.language import TEXT_ENCODER_DIR
 from seepp.ocr import OCR_DIR
+from seepp.video import VIDEO_DIR
 
 app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -123,6 +124,100 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
         if num_plans > 1:
             typer.echo(("\n" if k else "") + f"# plan {k + 1}: {'valid' if entry['valid'] else 'invalid'}")
         typer.echo("\n".join(step["text"] for step in entry["steps"]) or "(the planner's output does not parse)")
+
+
+@app.command()
+def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+            scene: str = typer.Option(None, help="VIDEO_ID: start from that dataset video's first frame "
+                                      "(its ground truth goes beside the imagined frames)"),
+            seed: int = typer.Option(None, help="or render a fresh scene for the word from this seed"),
+            out: Path = typer.Option(Path("imagined.gif"), help="GIF to write"),
+            frames: Path = typer.Option(None, help="also write every imagined frame as PNG into this folder"),
+            samples: int = typer.Option(1, help="samples of z to imagine"),
+            sample_seed: int = typer.Option(0, help="seed of the z samples"),
+            model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
+            planner: Path = typer.Option(Path("models/planner"), help="planner folder"),
+            manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
+            tile: int = typer.Option(128, help="pixels per frame in the GIF")):
+    """Plan a task with the trained planner, then imagine it with the trained video model."""
+    from PIL import Image
+
+    from seepp.language.grammar import parse_task
+    from seepp.language.planner import Planner
+    from seepp.video.imagine import VideoPredictor
+    from seepp.video.imagine import imagine as imagine_frames
+    from seepp.viz import side_by_side_gif
+
+    word = parse_task(task)
+    if (scene is None) == (seed is None):
+        raise SeeppError("give --scene VIDEO_ID or --seed N (a freshly rendered scene)")
+    if samples < 1:
+        raise SeeppError("--samples must be at least 1")
+    if out.suffix.lower() != ".gif":
+        raise SeeppError(f"--out {out}: the output is a GIF (name it .gif)")
+    predictor = VideoPredictor(model)
+    truth = None
+    if scene is not None:
+        video = _video(scene, manifests)
+        truth, objects = _scene_frames(video, manifests, predictor.mode)
+        first = truth[0]
+        if parse_task(video["task"]) != word:
+            truth = None  # another word than the video's: no ground truth to show
+    else:
+        first, objects = _fresh_scene(word, seed)
+    plan = None
+    if predictor.needs_plan:
+        missing = [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]
+        if missing:
+            raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
+        (plan,) = Planner(planner).plan(word, objects)
+        if plan is None:
+            raise SeeppError("the planner's output does not parse as a plan")
+        typer.echo("\n".join(action.text for action in plan))
+    else:
+        typer.echo(f"({predictor.kind} imagines without a plan)")
+    imagined = imagine_frames(predictor, first, task.strip(), plan, samples, sample_seed)
+    videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
+    labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    side_by_side_gif(videos, labels, out, tile)
+    if frames is not None:
+        frames.mkdir(parents=True, exist_ok=True)
+        for k, video in enumerate(imagined):
+            for t, frame in enumerate(video):
+                Image.fromarray(frame).save(frames / f"sample{k + 1}_{t:02d}.png")
+    typer.echo(f"{out} ({imagined.shape[1]} frames, {samples} sample{'s' * (samples > 1)}"
+               f"{', ground truth beside' if len(videos) > samples else ''})"
+               + (f"; PNGs in {frames}" if frames is not None else ""))
+
+
+def _scene_frames(video: dict, manifests: Path, mode: str):
+    """A dataset video's frames in the model's mode ([T, 64, 64, 3] uint8) and its objects."""
+    from seepp.data.manifest import read_frames, video_objects
+    from seepp.video.data import read_sequences
+
+    sequence = read_sequences(read_frames(manifests, video["video_id"]), [video], mode)
+    return sequence.frames[0].permute(0, 2, 3, 1).numpy(), video_objects(video)
+
+
+def _fresh_scene(word: str, seed: int):
+    """A new scene for `word` (the dataset's scene sampler), rendered: its first frame and objects."""
+    import numpy as np
+    from PIL import Image
+
+    from seepp.data.frames import to_model_frame
+    from seepp.language.grammar import COLORS
+    from seepp.sim.scene import sample_scene
+    from seepp.sim.world import World
+
+    sampled = sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))
+    world = World(64)
+    try:
+        world.build(sampled.board, [(p.obj, p.pose) for p in sampled.placements])
+        image = world.render()
+    finally:
+        world.close()
+    return to_model_frame(Image.fromarray(image)), [p.obj for p in sampled.placements]
 
 
 def _read_frame(image: Path, model: Path):
@@ -251,13 +346,50 @@ def bench_ocr_command(model: Path = typer.Option(OCR_DIR, help="OCR folder"),
     _print_rows("seepp bench ocr (CPU)", bench_ocr(model, manifests, frames), headers, as_json)
 
 
+@bench_app.command("train")
+def bench_train_command(params: Path = ParamsOption,
+                        manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
+                        steps: int = typer.Option(5, help="training steps per model (after one warm-up step)"),
+                        encoder: Path = typer.Option(TEXT_ENCODER_DIR, help="text encoder folder (for ECSM)"),
+                        as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Training frames/s of each video model (forward + backward + Adam) at the params' sizes, and peak memory."""
+    from seepp.bench import bench_train
+
+    if steps < 1:
+        raise SeeppError("--steps must be at least 1")
+    headers = {"model": "model", "parameters": "parameters", "batch": "batch", "frames": "frames", "seconds": "s",
+               "frames_per_s": "frames/s", "peak_mib": "peak MiB"}
+    _print_rows(f"seepp bench train ({_device_name()})", bench_train(load_params(params), manifests, steps, encoder),
+                headers, as_json)
+
+
+@bench_app.command("imagine")
+def bench_imagine_command(model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
+                          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
+                          repeats: int = typer.Option(5, help="timed runs per row"),
+                          as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Seconds to imagine a 4-step plan, 1 and 8 samples at once."""
+    from seepp.bench import bench_imagine
+
+    if repeats < 1:
+        raise SeeppError("--repeats must be at least 1")
+    headers = {"model": "model", "samples": "samples", "frames": "frames", "seconds": "s", "peak_mib": "peak MiB"}
+    _print_rows(f"seepp bench imagine ({_device_name()})", bench_imagine(model, manifests, repeats), headers, as_json)
+
+
+def _device_name() -> str:
+    from seepp.training import device
+
+    return "GPU" if device().type == "cuda" else "CPU"
+
+
 def _print_rows(title: str, rows: list[dict], headers: dict[str, str], as_json: bool):
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
     table = Table(title=title)
     for key in rows[0]:
-        table.add_column(headers[key], justify="left" if key == "mode" else "right")
+        table.add_column(headers[key], justify="left" if key in ("mode", "model") else "right")
     for row in rows:
         table.add_row(*(str(v) for v in row.values()))
     Console().print(table)

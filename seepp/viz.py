@@ -38,3 +38,18 @@ def keyframe_strip(video: dict, frames: pa.Table, tile: int = 192) -> Image.Imag
 def frames_gif(frames: pa.Table, path: Path, tile: int = 192, ms_per_frame: int = 120) -> None:
     images = [decode_png(png).resize((tile, tile), Image.NEAREST) for png in frames["image_png"].to_pylist()]
     images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
+
+
+def side_by_side_gif(videos: list, labels: list[str], path: Path, tile: int = 128, ms_per_frame: int = 500) -> None:
+    """Videos ([T, H, W, 3] uint8 each, the same T) side by side, each under its label."""
+    font = ImageFont.truetype(str(_FONT_FILE), max(10, tile // 10))
+    header = font.size + 8
+    images = []
+    for t in range(len(videos[0])):
+        canvas = Image.new("RGB", (tile * len(videos), tile + header), "white")
+        draw = ImageDraw.Draw(canvas)
+        for k, (video, label) in enumerate(zip(videos, labels)):
+            canvas.paste(Image.fromarray(video[t]).resize((tile, tile), Image.NEAREST), (k * tile, header))
+            draw.text((k * tile + 4, 3), label, fill="black", font=font)
+        images.append(canvas)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)

@@ -1,0 +1,70 @@
+"""Imagining a task: the trained video model rolled out from an initial frame along a plan.
+
+One function, `imagine`, used by the evaluation and by `seepp imagine`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from seepp import training
+from seepp.errors import SeeppError
+from seepp.language.grammar import WORD_LENGTH, Action
+from seepp.video import CHECKPOINT, MODELS, VIDEO_DIR
+from seepp.video.conditioning import Conditioner
+from seepp.video.data import to_float, to_uint8
+from seepp.video.model import VideoConfig, VideoModel
+
+
+class VideoPredictor:
+    """A trained video model and its conditioner, loaded from models/video."""
+
+    def __init__(self, model_dir: Path = VIDEO_DIR):
+        path = Path(model_dir) / CHECKPOINT
+        if not path.is_file():
+            raise SeeppError(f"no video model at {path}: train one with `dvc repro train`")
+        state = torch.load(path, weights_only=True, map_location="cpu")
+        self.config = VideoConfig(**state["config"])
+        self.conditioner = Conditioner.from_spec(state["conditioner"])
+        self.mode, self.steps_per_action = state["mode"], state["steps_per_action"]
+        self.device = training.device()
+        self.model = VideoModel(self.config)
+        self.model.load_state_dict(state["state_dict"])
+        self.model.to(self.device).eval()
+
+    @property
+    def kind(self) -> str:
+        return self.config.kind
+
+    @property
+    def needs_plan(self) -> bool:
+        return MODELS[self.kind][1] == "instruction"
+
+
+def imagine(predictor: VideoPredictor, initial_frame: np.ndarray, task: str, plan: list[Action] | None,
+            n_samples: int = 1, seed: int = 0) -> np.ndarray:
+    """initial_frame [64, 64, 3] uint8 -> [n_samples, steps + 1, 64, 64, 3] uint8.
+
+    Models told the instructions need the plan; the others ignore it and take the same
+    number of steps (one per action in keyframe mode, the dataset's frames per action in
+    dense mode). z comes from the learned prior; each predicted frame is fed back."""
+    if n_samples < 1:
+        raise SeeppError(f"n_samples must be at least 1, got {n_samples}")
+    if predictor.needs_plan and not plan:
+        raise SeeppError(f"{predictor.kind} imagines along a plan: give it one")
+    n_actions = len(plan) if plan else WORD_LENGTH
+    labels = [action.csm for action in plan for _ in range(predictor.steps_per_action)] if plan else \
+        [None] * (n_actions * predictor.steps_per_action)
+    vectors = predictor.conditioner.vectors(predictor.conditioner.texts(task, labels)) \
+        if predictor.conditioner.encoder is not None else None
+    device = predictor.device
+    first = to_float(torch.from_numpy(np.ascontiguousarray(initial_frame)).permute(2, 0, 1)[None]).to(device)
+    first = first.expand(n_samples, -1, -1, -1)
+    if vectors is not None:
+        vectors = vectors[None].expand(n_samples, -1, -1, -1).to(device)
+    generator = torch.Generator(device=device).manual_seed(seed)
+    frames = predictor.model.generate(first, vectors, len(labels), generator)
+    return to_uint8(frames)

@@ -1,0 +1,271 @@
+"""Training a video model: a plain loop, checkpointed, resumable, data-parallel under torchrun.
+
+- Batches: each epoch's order is a permutation drawn from (seed, epoch) alone; a step's
+  global batch is split across processes (`torchrun --nproc_per_node N`: DDP, gloo on the
+  CPU, NCCL on GPUs), and DDP averages the gradients, so N processes take the steps one
+  process would, up to BatchNorm statistics, which each process keeps over its share.
+- Checkpoints: every `checkpoint_every` steps, written whole then renamed, under
+  checkpoints/video/<run key>/ (DVC empties models/video before a run, so they cannot live
+  there). The key is a digest of everything that decides the run: params, conditioner,
+  data. A run that finds a checkpoint under its key resumes from it: model, optimizer, the
+  z-noise generator, the step, the loss history. Finished, it deletes it.
+- Deterministic for a seed on one process: the order, the noise and the weights' init are
+  all drawn from seeded generators.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+
+from seepp import training
+from seepp.config import require, section
+from seepp.errors import SeeppError
+from seepp.video import CHECKPOINT, MODELS, MODES, RESUME_DIR
+from seepp.video.conditioning import Conditioner
+from seepp.video.data import Sequences, to_float, to_uint8
+from seepp.video.model import VideoConfig, VideoModel, parameter_count
+
+RESUME_FILE = "last.pt"
+
+
+@dataclass(frozen=True)
+class VideoParams:
+    model: str
+    seed: int
+    mode: str
+    g_dim: int
+    z_dim: int
+    rnn_size: int
+    predictor_layers: int
+    prior_layers: int
+    nf: int
+    n_slots: int  # ECSM's slots (CSM has one per concept of its dictionary)
+    slot_dim: int
+    concept_dim: int
+    beta: float
+    learning_rate: float
+    beta1: float
+    batch_size: int  # the global batch, over all processes
+    epochs: int
+    checkpoint_every: int  # steps
+
+    @classmethod
+    def from_params(cls, params: dict) -> VideoParams:
+        model = params.get("model")
+        if model not in MODELS:
+            raise SeeppError(f"params: model must be one of {', '.join(MODELS)}, got {model!r}")
+        video = section(params, "video")
+        mode = require(video, "mode", str, "video")
+        if mode not in MODES:
+            raise SeeppError(f"params: video.mode must be one of {', '.join(MODES)}, got {mode!r}")
+        ints = {name: require(video, name, int, "video") for name in (
+            "g_dim", "z_dim", "rnn_size", "predictor_layers", "prior_layers", "nf", "n_slots", "slot_dim",
+            "concept_dim", "batch_size", "epochs", "checkpoint_every")}
+        if min(ints.values()) < 1:
+            raise SeeppError("params: video sizes, batch_size, epochs and checkpoint_every must be positive")
+        floats = {name: require(video, name, float, "video") for name in ("beta", "learning_rate", "beta1")}
+        if floats["learning_rate"] <= 0 or floats["beta"] < 0 or not 0 <= floats["beta1"] < 1:
+            raise SeeppError("params: video.learning_rate must be positive, beta >= 0, 0 <= beta1 < 1")
+        return cls(model=model, seed=require(params, "seed", int, "top level"), mode=mode, **ints, **floats)
+
+    def model_config(self, conditioner: Conditioner) -> VideoConfig:
+        language = conditioner.dim > 0
+        return VideoConfig(
+            kind=self.model, g_dim=self.g_dim, z_dim=self.z_dim, rnn_size=self.rnn_size,
+            predictor_layers=self.predictor_layers, prior_layers=self.prior_layers, nf=self.nf, beta=self.beta,
+            vector_dim=conditioner.dim,
+            n_slots=(conditioner.dim if self.model == "csm" else self.n_slots) if language else 0,
+            slot_dim=self.slot_dim if language else 0, concept_dim=self.concept_dim if language else 0)
+
+
+class StepVectors:
+    """Each video's per-step constituent vectors as indices into one table of distinct rows,
+    so the encoder runs once per distinct text, never per training step."""
+
+    def __init__(self, conditioner: Conditioner, data: Sequences):
+        self.table = None
+        if conditioner.encoder is None:
+            return
+        rows = [conditioner.texts(task, labels) for task, labels in zip(data.tasks, data.labels)]
+        distinct = sorted({row for video in rows for row in video})
+        where = {row: i for i, row in enumerate(distinct)}
+        self.table = conditioner.vectors(distinct)  # [U, roles, dim]
+        self.index = torch.tensor([[where[row] for row in video] for video in rows])
+
+    def __call__(self, videos: torch.Tensor) -> torch.Tensor | None:
+        return None if self.table is None else self.table[self.index[videos]]
+
+
+@contextmanager
+def distributed():
+    """(rank, world size, device); under torchrun, a process group for the run's length."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world == 1:
+        yield 0, 1, training.device()
+        return
+    cuda = torch.cuda.is_available()
+    dist.init_process_group("nccl" if cuda else "gloo")
+    try:
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        device = torch.device(f"cuda:{local}") if cuda else torch.device("cpu")
+        if cuda:
+            torch.cuda.set_device(device)
+        yield dist.get_rank(), world, device
+    finally:
+        dist.destroy_process_group()
+
+
+def run_key(params: VideoParams, conditioner: Conditioner, data: Sequences) -> str:
+    digest = hashlib.sha256(json.dumps([asdict(params), conditioner.spec(), data.video_ids], sort_keys=True).encode())
+    digest.update(data.frames.numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def _save_atomic(state: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".partial")
+    torch.save(state, partial)
+    partial.replace(path)
+
+
+def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
+    return torch.randperm(n, generator=torch.Generator().manual_seed(seed * 100_003 + epoch))
+
+
+def sample_gif(model: VideoModel, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
+               n_videos: int = 2, tile: int = 128) -> None:
+    """Ground truth above, one imagined sample below, for the first videos of `data`."""
+    from PIL import Image
+
+    picked = torch.arange(min(n_videos, len(data)))
+    truth = to_float(data.frames[picked]).to(device)
+    step_vectors = vectors(picked)
+    was_training = model.training
+    model.eval()
+    imagined = model.generate(truth[:, 0], None if step_vectors is None else step_vectors.to(device),
+                              truth.shape[1] - 1, torch.Generator(device=device).manual_seed(seed))
+    model.train(was_training)
+    grid = torch.cat([torch.cat(list(truth), 3), torch.cat(list(imagined), 3)], 2)  # [T, 3, 2*64, n*64]
+    images = [Image.fromarray(frame).resize((tile * len(picked), tile * 2), Image.NEAREST) for frame in to_uint8(grid)]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=400, loop=0)
+
+
+def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, out_dir: Path, run=None,
+                show_progress: bool = True, resume_dir: Path = RESUME_DIR, stop_after: int | None = None) -> dict:
+    """Trains, writes out_dir/video.pt, returns the run's numbers (rank 0; other ranks: {}).
+    `stop_after` ends the run after that many steps as if it were killed there (for tests)."""
+    from seepp.progress import progress_bar
+
+    with distributed() as (rank, world, device):
+        if params.batch_size % world:
+            raise SeeppError(f"video.batch_size {params.batch_size} must divide among {world} processes")
+        batch_size = min(params.batch_size, len(data) - len(data) % world)
+        steps_per_epoch = len(data) // batch_size
+        total = steps_per_epoch * params.epochs
+        torch.manual_seed(params.seed)
+        vectors = StepVectors(conditioner, data)
+        config = params.model_config(conditioner)
+        model = VideoModel(config).to(device)
+        optimizer = torch.optim.Adam(model.parameters(), lr=params.learning_rate, betas=(params.beta1, 0.999))
+        noise = torch.Generator(device=device).manual_seed(params.seed * 1000 + rank)
+        resume = Path(resume_dir) / run_key(params, conditioner, data) / RESUME_FILE
+        step, history = 0, []
+        if resume.is_file():
+            state = torch.load(resume, weights_only=True, map_location=device)
+            model.load_state_dict(state["model"])
+            optimizer.load_state_dict(state["optimizer"])
+            noise.set_state(state["noise"][rank % len(state["noise"])])  # another process count: noise differs
+            step, history = state["step"], state["history"]
+            if rank == 0:
+                print(f"train: resuming from step {step} of {total} ({resume})")
+        trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+        model.train()
+        started, frames_seen, resumed_from = time.perf_counter(), 0, step
+        with progress_bar(f"train {params.model}", total=total, enabled=show_progress and rank == 0) as advance:
+            advance(step)
+            while step < total:
+                epoch, position = divmod(step, steps_per_epoch)
+                batch = epoch_order(params.seed, epoch, len(data))[position * batch_size:(position + 1) * batch_size]
+                mine = batch[rank::world]
+                frames = to_float(data.frames[mine]).to(device)
+                step_vectors = vectors(mine)
+                out = trained(frames, None if step_vectors is None else step_vectors.to(device), noise)
+                optimizer.zero_grad()
+                out["loss"].backward()
+                optimizer.step()
+                step += 1
+                frames_seen += frames.shape[0] * (frames.shape[1] - 1)
+                numbers = torch.stack([out["loss"].detach(), out["mse"].detach(), out["kl"].detach()]).cpu()
+                if world > 1:
+                    dist.all_reduce(numbers)
+                    numbers /= world
+                loss, mse, kl = numbers.tolist()
+                history.append([step, loss, mse, kl])
+                if run is not None and rank == 0:
+                    run.log_step(step, loss=loss, mse=mse, kl=kl)
+                advance()
+                last_of_epoch = step % steps_per_epoch == 0
+                if step % params.checkpoint_every == 0 or (last_of_epoch and step < total):
+                    _checkpoint(resume, model, optimizer, noise, step, history, world)
+                if last_of_epoch and run is not None and rank == 0:
+                    _log_sample(run, model, data, vectors, device, params.seed, step // steps_per_epoch)
+                if stop_after is not None and step >= stop_after and step < total:
+                    return {}
+        seconds = time.perf_counter() - started
+        if rank != 0:
+            return {}
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _save_atomic({"config": config.to_dict(), "conditioner": conditioner.spec(), "mode": params.mode,
+                      "steps_per_action": (data.frames.shape[1] - 1) // 4,
+                      "state_dict": {k: v.cpu() for k, v in model.state_dict().items()}}, out_dir / CHECKPOINT)
+        shutil.rmtree(resume.parent, ignore_errors=True)
+        tail = history[-max(1, len(history) // 10):]
+        return {"model": params.model, "mode": params.mode, "train_videos": len(data), "processes": world,
+                "steps": total, "resumed_from": resumed_from, "epochs": params.epochs, "global_batch": batch_size,
+                "parameters": parameter_count(model),
+                "final_loss": round(sum(h[1] for h in tail) / len(tail), 6),
+                "final_mse": round(sum(h[2] for h in tail) / len(tail), 6),
+                "final_kl": round(sum(h[3] for h in tail) / len(tail), 4),
+                "frames_per_second": round(frames_seen * world / seconds, 1) if seconds > 0 else None,
+                "history": history}
+
+
+def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, world: int) -> None:
+    """Every process's noise state, gathered; rank 0 writes."""
+    states = [noise.get_state()]
+    if world > 1:
+        states = [None] * world
+        dist.all_gather_object(states, noise.get_state())
+    if not dist.is_initialized() or dist.get_rank() == 0:
+        _save_atomic({"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                      "noise": [s.cpu() for s in states], "step": step, "history": history}, path)
+
+
+def _log_sample(run, model, data, vectors, device, seed: int, epoch: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"epoch_{epoch:03d}.gif"
+        sample_gif(model, data, vectors, path, device, seed)
+        run.client.log_artifact(run.run_id, str(path), "samples")
+
+
+def loss_curve(history: list, points: int = 400) -> list[dict]:
+    """The loss history thinned to about `points` rows (means over windows), for dvc plots."""
+    window = max(1, math.ceil(len(history) / points))
+    rows = []
+    for start in range(0, len(history), window):
+        chunk = history[start:start + window]
+        rows.append({"step": chunk[-1][0], **{name: round(sum(h[i] for h in chunk) / len(chunk), 6)
+                                              for i, name in ((1, "loss"), (2, "mse"), (3, "kl"))}})
+    return rows

@@ -1,0 +1,48 @@
+"""DVC stage `train`: manifests (+ the text encoder) -> models/video, metrics/train.json.
+
+Trains the video model `model` names on the training side of `split`, in `video.mode`.
+Runs as one process (`dvc repro`) or data-parallel (`torchrun --nproc_per_node 2
+stages/train.py`); killed and re-run, it resumes from its last checkpoint.
+"""
+
+import os
+from contextlib import nullcontext
+
+from seepp.config import MANIFEST_DIR, load_params
+from seepp.data.manifest import read_frames, read_videos
+from seepp.data.splits import split_name, train_test
+from seepp.errors import run_or_exit
+from seepp.files import write_json
+from seepp.language.encoders import read_spec
+from seepp.tracking import tracked_run
+from seepp.video import MODELS, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
+from seepp.video.conditioning import Conditioner
+from seepp.video.data import read_sequences
+from seepp.video.train import VideoParams, loss_curve, train_video
+
+
+def main():
+    params = load_params()
+    video = VideoParams.from_params(params)
+    split = split_name(params)
+    train, _ = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
+    spec = read_spec() if MODELS[video.model][0] == "text_encoder" else None
+    conditioner = Conditioner.build(video.model, train, spec)
+    data = read_sequences(read_frames(MANIFEST_DIR), train, video.mode)
+    logged = {"seed": video.seed, "split": split, "model": video.model, "video": params["video"]}
+    rank = int(os.environ.get("RANK", "0"))  # under torchrun, rank 0 alone tracks and writes
+    with tracked_run("train", logged) if rank == 0 else nullcontext() as run:
+        metrics = train_video(video, data, conditioner, VIDEO_DIR, run)
+        if rank != 0:
+            return
+        history = metrics.pop("history")
+        metrics = {"split": split, **metrics, "encoder": (spec or {}).get("identity", MODELS[video.model][0])}
+        run.log_metrics(metrics)
+    write_json(TRAIN_METRICS, metrics)
+    write_json(TRAIN_LOSS_PLOT, loss_curve(history))
+    print(f"train: {video.model} on the {split} split, {metrics['steps']} steps, final mse {metrics['final_mse']}, "
+          f"{metrics['frames_per_second']} frames/s")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)
