@@ -19,7 +19,7 @@ if [ "$(cat "$VENV/.pyproject.sha256" 2>/dev/null)" != "$stamp" ]; then
     # grep: this machine's pip config names find-links folders that may not exist
     "$VENV/bin/pip" install --quiet --upgrade pip 'setuptools>=77' 2>&1 | grep -v '^WARNING: Location' >&2 || true
     "$VENV/bin/pip" install --quiet -e '.[dev]' 2>&1 | grep -v '^WARNING: Location' >&2 || true
-    "$VENV/bin/python" -c 'import seepp, pybullet, dvc, torchvision, open_clip, sentence_transformers' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
+    "$VENV/bin/python" -c 'import seepp, pybullet, dvc, torchvision, open_clip, sentence_transformers, skimage, lpips, pycvvdp' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
     echo "$stamp" > "$VENV/.pyproject.sha256"
 fi
 # The venv outlives clones: point its editable install at this one (no dependency work).

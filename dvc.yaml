@@ -130,6 +130,36 @@ stages:
       - metrics/train.json:
           cache: false
 
+  evaluate:
+    cmd: python stages/evaluate.py
+    deps:
+      - stages/evaluate.py
+      - seepp/evaluate
+      - seepp/video
+      - seepp/ocr/model.py
+      - seepp/language/planner.py
+      - seepp/language/grammar.py
+      - seepp/language/encoders.py
+      - seepp/data/frames.py
+      - seepp/data/manifest.py
+      - seepp/data/splits.py
+      - data/manifests
+      - models/video
+      - models/ocr
+      - models/planner
+      - models/text_encoder
+    params:
+      - seed
+      - split
+      - model
+      - evaluate
+    outs:
+      - metrics/video_keyframes.json:
+          cache: false
+    metrics:
+      - metrics/video.json:
+          cache: false
+
 plots:
   - ocr_blur:
       title: OCR accuracy on test keyframes under Gaussian blur (sigma 0 = clean)
@@ -143,3 +173,9 @@ plots:
       x: step
       y:
         metrics/train_loss.json: [mse, kl]
+  - video_keyframes:
+      title: OCR on imagined keyframes against the plan (the paper's Fig. 5)
+      template: linear
+      x: keyframe
+      y:
+        metrics/video_keyframes.json: [letter, color, both]

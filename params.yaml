@@ -70,3 +70,6 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
   batch_size: 16
   epochs: 60
   checkpoint_every: 200  # steps
+
+evaluate:  # the video model on its split's test videos
+  samples: 4  # z samples per test video (image metrics: mean over them and best of them)

@@ -31,3 +31,5 @@ video:
   batch_size: 8
   epochs: 4
   checkpoint_every: 5
+evaluate:
+  samples: 2

@@ -54,3 +54,18 @@ def ci_dataset(ci_params, tmp_path_factory) -> Path:
     render_dataset(ci_params, root / "raw", workers=2, show_progress=False)
     build_manifest(ci_params, root / "raw", root / "manifests")
     return root / "manifests"
+
+
+@pytest.fixture(scope="session")
+def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
+    """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.ocr.model import OcrReader
+    from seepp.ocr.train import OcrParams, frame_set, train_ocr
+
+    train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    frames = read_frames(ci_dataset)
+    out = tmp_path_factory.mktemp("ocr")
+    summary = train_ocr(frame_set(frames, train), OcrParams.from_params(ci_params), out, show_progress=False)
+    return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}

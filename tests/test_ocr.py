@@ -12,32 +12,19 @@ from PIL import Image
 from scipy.ndimage import gaussian_filter
 
 from seepp.data.frames import decode_frame
-from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import train_test
 from seepp.errors import SeeppError
 from seepp.language.grammar import COLORS, Obj
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment, gaussian_blur
 from seepp.ocr.evaluate import board_scores, evaluate, inventory_scores
 from seepp.ocr.geometry import object_pixels, slot_pixels
-from seepp.ocr.model import OcrReader, Reading, heat_peaks
-from seepp.ocr.train import OcrParams, frame_set, train_ocr
+from seepp.ocr.model import Reading, heat_peaks
+from seepp.ocr.train import OcrParams, frame_set
 from seepp.sim.episode import run_episode
 from seepp.sim.policy import plan_actions, sample_order
 from seepp.sim.scene import sample_scene
 
 from .conftest import REPO
-
-
-@pytest.fixture(scope="module")
-def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
-    """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
-    videos = read_videos(ci_dataset).to_pylist()
-    train, test = train_test(videos, "random")
-    frames = read_frames(ci_dataset)
-    out = tmp_path_factory.mktemp("ocr")
-    summary = train_ocr(frame_set(frames, train), OcrParams.from_params(ci_params), out, show_progress=False)
-    return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 
 
 def test_training_lowers_the_loss(tiny_ocr):

@@ -1,0 +1,9 @@
+"""Evaluation: imagined frames against the ground truth and against the plan (the paper's Tables I and II).
+
+The evaluate stage's paths live here, free of torch, so the CLI can name them cheaply.
+"""
+
+from pathlib import Path
+
+VIDEO_METRICS = Path("metrics/video.json")
+KEYFRAME_PLOT = Path("metrics/video_keyframes.json")

@@ -1,0 +1,129 @@
+"""The evaluation's arithmetic against hand-computed values, and a whole pass on the ci dataset."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from seepp.data.manifest import read_frames
+from seepp.evaluate.evaluate import evaluate_model, summarize
+from seepp.evaluate.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
+from seepp.evaluate.plan_scores import final_letters, keyframe_counts, percentages, planned_boards
+from seepp.language.grammar import Obj, parse_action
+from seepp.video.conditioning import Conditioner
+from seepp.video.data import read_sequences
+from seepp.video.imagine import VideoPredictor
+from seepp.video.train import VideoParams, train_video
+
+PLAN = [parse_action(text) for text in (
+    "Pick and place the red M on the leftmost quarter of the board",
+    "Pick and place the blue A on the right of the red M",
+    "Pick and place the green T on the right of the blue A",
+    "Pick and place the red E on the right of the green T",
+)]
+
+
+def test_identical_frames():
+    frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    assert mse(frame, frame) == 0 and psnr(frame, frame) == 100.0 and ssim(frame, frame) == pytest.approx(1.0)
+
+
+def test_a_known_shift():
+    a = np.zeros((64, 64, 3), np.uint8)
+    b = a + 51  # 0.2 in [0, 1]
+    assert mse(a, b) == pytest.approx(0.04)
+    assert psnr(a, b) == pytest.approx(10 * np.log10(1 / 0.04))
+    noisy = np.clip(np.random.default_rng(1).normal(128, 40, (64, 64, 3)), 0, 255).astype(np.uint8)
+    assert ssim(noisy, np.full_like(noisy, 128)) < 0.2
+
+
+def test_cvvdp_scores_identical_videos_10_jod_and_a_distorted_one_less():
+    rng = np.random.default_rng(0)
+    video = rng.integers(0, 256, (5, 64, 64, 3), dtype=np.uint8)
+    noisy = np.clip(video.astype(int) + rng.integers(-40, 40, video.shape), 0, 255).astype(np.uint8)
+    vdp = ColorVideoVdp(frames_per_second=2)
+    assert vdp(video, video) == pytest.approx(10.0, abs=1e-3)
+    assert vdp(noisy, video) < 9.9
+
+
+def test_lpips_is_na_without_alexnet_weights(tmp_path, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.hub, "get_dir", lambda: str(tmp_path))
+    assert Lpips.load() is None
+    per_video = [{"mse": np.array([0.1, 0.3]), "psnr": np.array([10.0, 5.0]), "ssim": np.array([0.5, 0.7]),
+                  "lpips": np.array([np.nan, np.nan]), "cvvdp_jod": np.array([6.0, 8.0])}]
+    summary = summarize(per_video)
+    assert summary["mean_over_samples"]["lpips"] == "n/a" and summary["best_of_n"]["lpips"] == "n/a"
+    assert summary["mean_over_samples"]["mse"] == pytest.approx(0.2) and summary["best_of_n"]["mse"] == 0.1
+    assert summary["best_of_n"]["psnr"] == 10.0 and summary["best_of_n"]["ssim"] == 0.7
+    assert summary["best_of_n"]["cvvdp_jod"] == 8.0
+
+
+def test_plan_scores_by_hand():
+    boards = planned_boards(PLAN)
+    assert boards[0] == [Obj("red", "M"), None, None, None]
+    assert boards[-1] == [Obj("red", "M"), Obj("blue", "A"), Obj("green", "T"), Obj("red", "E")]
+    read = [(Obj("red", "M"), None, None, None),  # keyframe 1 right
+            (Obj("red", "M"), Obj("red", "A"), None, None),  # A's color wrong
+            (Obj("red", "N"), Obj("blue", "A"), Obj("green", "T"), None)]  # M read as N
+    counts = keyframe_counts(read, PLAN[:3])
+    assert counts == [{"slots": 1, "letter": 1, "color": 1, "both": 1},
+                      {"slots": 2, "letter": 2, "color": 1, "both": 1},
+                      {"slots": 3, "letter": 2, "color": 3, "both": 2}]
+    assert percentages(counts) == {"slots": 6, "letter": 83.33, "color": 83.33, "both": 66.67}
+    assert final_letters((Obj("red", "M"), None, Obj("blue", "T"), Obj("red", "E")), "MATE") == 3
+
+
+@pytest.fixture(scope="module")
+def tiny_csm(ci_dataset, ci_params, tmp_path_factory):
+    from seepp.data.manifest import read_videos
+    from seepp.data.splits import train_test
+
+    train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    frames = read_frames(ci_dataset)
+    out = tmp_path_factory.mktemp("csm")
+    params = replace(VideoParams.from_params({**ci_params, "model": "csm"}), epochs=2)
+    train_video(params, read_sequences(frames, train, "keyframe"), Conditioner.build("csm", train), out,
+                show_progress=False, resume_dir=out / "resume")
+    return {"predictor": VideoPredictor(out), "train": train, "test": test, "frames": frames}
+
+
+class TruthPlanner:
+    """The planner's place in the pipeline, handing back each video's own plan."""
+
+    def __init__(self, videos):
+        self.plans = {v["word"]: [parse_action(t) for t in v["plan"]] for v in videos}
+
+    def plan(self, word, scene):
+        return [self.plans[word]]
+
+
+def test_ocr_scores_of_ground_truth_keyframes_are_perfect(tiny_ocr):
+    """The OCR measure on frames with known content: a training video's own keyframes."""
+    video = tiny_ocr["train"][0]
+    keyframes = read_sequences(tiny_ocr["frames"], [video], "keyframe").frames[0].permute(0, 2, 3, 1).numpy()
+    readings = tiny_ocr["reader"].read(keyframes)
+    plan = [parse_action(t) for t in video["plan"]]
+    counts = keyframe_counts([r.board for r in readings[1:]], plan)
+    assert percentages(counts) == {"slots": 10, "letter": 100.0, "color": 100.0, "both": 100.0}
+    assert final_letters(readings[-1].board, video["word"]) == 4
+    another = [parse_action(t) for t in tiny_ocr["train"][1]["plan"]]  # another video's plan: other objects
+    assert percentages(keyframe_counts([r.board for r in readings[1:]], another))["both"] < 50
+
+
+def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
+    test = tiny_csm["test"][:2]
+    metrics, curve, samples = evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], TruthPlanner(test), test,
+                                             tiny_csm["frames"], n_samples=2, seed=0, lpips=None)
+    image = metrics["image_vs_truth"]
+    assert [row["frame"] for row in image["per_frame"]] == [1, 2, 3, 4]
+    for name in ("mse", "psnr", "ssim", "cvvdp_jod"):
+        mean, best = image["mean_over_samples"][name], image["best_of_n"][name]
+        assert isinstance(mean, float) and (best >= mean if name != "mse" else best <= mean)
+    assert image["mean_over_samples"]["lpips"] == "n/a"
+    assert [row["keyframe"] for row in curve] == [1, 2, 3, 4]
+    assert all(0 <= row[key] <= 100 for row in curve for key in ("letter", "color", "both"))
+    assert metrics["ocr_vs_plan"]["all_keyframes"]["slots"] == 2 * 2 * (1 + 2 + 3 + 4)
+    assert 0 <= metrics["final_frame_letter"]["accuracy"] <= 100
+    assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
