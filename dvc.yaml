@@ -160,6 +160,18 @@ stages:
       - metrics/video.json:
           cache: false
 
+  report:
+    cmd: python stages/report.py
+    always_changed: true
+    deps:
+      - stages/report.py
+      - seepp/evaluate/report.py
+      - metrics/video.json
+      - metrics/planner.json
+    outs:
+      - metrics/tables.md:
+          cache: false
+
 plots:
   - ocr_blur:
       title: OCR accuracy on test keyframes under Gaussian blur (sigma 0 = clean)

@@ -220,6 +220,15 @@ def _fresh_scene(word: str, seed: int):
     return to_model_frame(Image.fromarray(image)), [p.obj for p in sampled.placements]
 
 
+@app.command()
+def report(out: Path = typer.Option(Path("metrics/tables.md"), help="markdown file to write")):
+    """The paper's tables with every evaluated run (workspace and DVC experiments) beside the paper's rows."""
+    from seepp.evaluate.report import write_report
+
+    runs = write_report(Path.cwd(), out)
+    typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
+
+
 def _read_frame(image: Path, model: Path):
     from seepp.data.frames import read_image_file
     from seepp.ocr.model import OcrReader

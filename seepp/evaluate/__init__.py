@@ -7,3 +7,4 @@ from pathlib import Path
 
 VIDEO_METRICS = Path("metrics/video.json")
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
+TABLES = Path("metrics/tables.md")

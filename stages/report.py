@@ -1,0 +1,20 @@
+"""DVC stage `report`: metrics/tables.md, the paper's tables with every evaluated run beside the paper's rows.
+
+Always re-run: DVC experiments made since (`dvc exp run -S model=csm`) add rows without
+changing any dependency.
+"""
+
+from pathlib import Path
+
+from seepp.errors import run_or_exit
+from seepp.evaluate import TABLES
+from seepp.evaluate.report import write_report
+
+
+def main():
+    runs = write_report(Path.cwd(), TABLES)
+    print(f"report: {TABLES} from {len(runs)} evaluated run(s)")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)
