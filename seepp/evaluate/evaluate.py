@@ -28,8 +28,9 @@ HOW = {
     "psnr": "dB, peak 1 (identical frames capped at 100)",
     "ssim": "scikit-image structural_similarity over the color frame, data range 255",
     "lpips": "lpips AlexNet distance (lower is closer); n/a where torchvision's AlexNet weights are absent",
-    "cvvdp_jod": "ColorVideoVDP on the whole imagined video vs the ground truth, standard_4k display, in JOD "
-                 "(10: indistinguishable); PVQA: n/a, its weights are not available offline",
+    "cvvdp_jod": "ColorVideoVDP on the whole imagined video vs the ground truth, standard_4k display, 2 keyframes "
+                 "a second (dense: 2 actions a second), in JOD (10: indistinguishable); PVQA: n/a, its weights are "
+                 "not available offline",
     "mean_over_samples": "per video, the mean over the n samples; then the mean over test videos",
     "best_of_n": "per video and metric, the best of the n samples on that metric; then the mean over videos",
 }
@@ -96,7 +97,8 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
             unplanned += 1
             advance()
             continue
-        piped = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i)
+        # a model told no plan imagines the same frames whatever the plan: reuse them
+        piped = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i) if plan else imagined
         for sample in piped:
             readings = reader.read(sample[keyframes])
             if plan is not None:
