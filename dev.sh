@@ -22,8 +22,9 @@ if [ "$(cat "$VENV/.pyproject.sha256" 2>/dev/null)" != "$stamp" ]; then
     "$VENV/bin/python" -c 'import seepp, pybullet, dvc, torchvision, open_clip, sentence_transformers, skimage, lpips, pycvvdp' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
     echo "$stamp" > "$VENV/.pyproject.sha256"
 fi
-# The venv outlives clones: point its editable install at this one (no dependency work).
-if [ "$("$VENV/bin/python" -c 'import seepp, os; print(os.path.dirname(os.path.dirname(seepp.__file__)))' 2>/dev/null)" != "$PWD" ]; then
+# The venv outlives clones: point its editable install at this one (no dependency work). Asked
+# from /, since from here this clone's own seepp/ folder would answer for the installed one.
+if [ "$(cd / && "$VENV/bin/python" -c 'import seepp, os; print(os.path.dirname(os.path.dirname(seepp.__file__)))' 2>/dev/null)" != "$PWD" ]; then
     "$VENV/bin/pip" install --quiet --no-deps --no-build-isolation -e . 2>&1 | grep -v '^WARNING: Location' >&2 || true
 fi
 export PATH="$VENV/bin:$PATH"

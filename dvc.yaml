@@ -171,6 +171,8 @@ stages:
     outs:
       - metrics/tables.md:
           cache: false
+      - reports/fig5_keyframe_accuracy.png:
+          cache: false
 
 plots:
   - ocr_blur:

@@ -221,11 +221,13 @@ def _fresh_scene(word: str, seed: int):
 
 
 @app.command()
-def report(out: Path = typer.Option(Path("metrics/tables.md"), help="markdown file to write")):
-    """The paper's tables with every evaluated run (workspace and DVC experiments) beside the paper's rows."""
+def report(out: Path = typer.Option(Path("metrics/tables.md"), help="markdown file to write"),
+           figures: Path = typer.Option(Path("reports"), help="folder for the figures")):
+    """The paper's tables with every evaluated run (workspace and DVC experiments) beside the paper's rows, and
+    the per-keyframe accuracy figure (the paper's Fig. 5)."""
     from seepp.evaluate.report import write_report
 
-    runs = write_report(Path.cwd(), out)
+    runs = write_report(Path.cwd(), out, figures)
     typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
 
 

@@ -7,13 +7,13 @@ changing any dependency.
 from pathlib import Path
 
 from seepp.errors import run_or_exit
-from seepp.evaluate import TABLES
+from seepp.evaluate import FIGURES_DIR, TABLES
 from seepp.evaluate.report import write_report
 
 
 def main():
-    runs = write_report(Path.cwd(), TABLES)
-    print(f"report: {TABLES} from {len(runs)} evaluated run(s)")
+    runs = write_report(Path.cwd(), TABLES, FIGURES_DIR)
+    print(f"report: {TABLES} and the figures in {FIGURES_DIR}/ from {len(runs)} evaluated run(s)")
 
 
 if __name__ == "__main__":

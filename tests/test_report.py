@@ -4,7 +4,8 @@ import copy
 import json
 import subprocess
 
-from seepp.evaluate.report import PAPER_TABLE_II, Run, gather_runs, table_one, table_two, tables_markdown
+from seepp.evaluate.report import (PAPER_TABLE_II, Run, gather_runs, keyframe_figure, table_one, table_two,
+                                  tables_markdown)
 
 VIDEO = {
     "model": "ecsm", "split": "random", "mode": "keyframe", "test_videos": 2, "samples": 2,
@@ -27,7 +28,8 @@ def test_table_one_rows_and_the_paper():
     lines = table_one([Run("workspace", VIDEO)]).splitlines()
     assert lines[2] == ("| See-PP (ECSM) | random | keyframe | workspace | 0.00507 (0.00505) | 23.24 (23.26) | "
                         "0.813 (0.813) | n/a (n/a) | 7.93 (7.94) | n/a |")
-    paper = "| See-PP (ECSM), the paper | random | keyframe | published | 0.027 | 63.865 | 0.997 | 0.096 | n/a | 72.91 |"
+    paper = ("| See-PP (ECSM), the paper | random | keyframe | published | 0.027 | 63.865 | 0.997 | 0.096 "
+             "| n/a | 72.91 |")
     assert paper in lines
     assert len(lines) == 2 + 1 + 4
 
@@ -70,3 +72,18 @@ def test_experiments_are_read_from_their_git_refs(tmp_path):
     (tmp_path / "metrics" / "video.json").write_text(json.dumps(VIDEO))  # the workspace moved on
     runs = gather_runs(tmp_path, "metrics/video.json")
     assert [(r.name, r.video["model"]) for r in runs] == [("workspace", "ecsm"), ("lucid-fern", "svg_lp")]
+
+
+def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
+    import matplotlib.axes
+    from PIL import Image
+
+    drawn = []
+    plot = matplotlib.axes.Axes.plot
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot",
+                        lambda self, *a, **k: drawn.append(k["label"]) or plot(self, *a, **k))
+    unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
+    keyframe_figure([Run("workspace", VIDEO), Run("exp", unseen), Run("exp2", NOPLAN)], tmp_path / "fig.png")
+    assert drawn == ["See-PP (ECSM), random", "See-PP (ECSM), unseen"] * 3  # 3 panels; SVG-LP has no plan
+    with Image.open(tmp_path / "fig.png") as image:
+        assert image.size == (1000, 320)

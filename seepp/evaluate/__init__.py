@@ -8,3 +8,5 @@ from pathlib import Path
 VIDEO_METRICS = Path("metrics/video.json")
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
 TABLES = Path("metrics/tables.md")
+FIGURES_DIR = Path("reports")
+KEYFRAME_FIGURE = "fig5_keyframe_accuracy.png"

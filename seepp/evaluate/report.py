@@ -152,15 +152,44 @@ def gather_runs(root, video_metrics) -> list[Run]:
     return runs
 
 
-def write_report(root, out) -> list[Run]:
-    """metrics/tables.md from every evaluated run; returns the runs it found."""
+def keyframe_figure(runs: list[Run], path) -> None:
+    """The paper's Fig. 5: per keyframe, the OCR's color, letter and letter & color accuracy
+    against the plan, a line per evaluated run that has a plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(10, 3.2), sharey=True)
+    for axis, (key, title) in zip(axes, (("color", "Color"), ("letter", "Letter"), ("both", "Letter & color"))):
+        for run in _distinct(runs):
+            curve = run.video["ocr_vs_plan"]["per_keyframe"]
+            if isinstance(curve, list):
+                model, split, mode = run.key
+                axis.plot([row["keyframe"] for row in curve], [row[key] for row in curve], marker="o",
+                          label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}"))
+        axis.set(title=title, xlabel="keyframe", xticks=[1, 2, 3, 4], ylim=(0, 100))
+        axis.grid(alpha=0.3)
+    axes[0].set_ylabel("% of planned objects")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def write_report(root, out, figures_dir) -> list[Run]:
+    """metrics/tables.md and the figures from every evaluated run; returns the runs it found."""
     import json
     from pathlib import Path
 
-    from seepp.evaluate import VIDEO_METRICS
+    from seepp.evaluate import KEYFRAME_FIGURE, VIDEO_METRICS
 
     runs = gather_runs(root, VIDEO_METRICS)
     planner_file = Path(root) / "metrics" / "planner.json"
     planner = json.loads(planner_file.read_text()) if planner_file.is_file() else None
     Path(out).write_text(tables_markdown(runs, planner))
+    Path(figures_dir).mkdir(parents=True, exist_ok=True)
+    keyframe_figure(runs, Path(figures_dir) / KEYFRAME_FIGURE)
     return runs
+
