@@ -10,6 +10,10 @@ from seepp.sim.render import plan_videos, render_video
 from seepp.sim.world import World
 
 
+def _peak_mib() -> float:
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
 def bench_render(params: dict, n_videos: int) -> list[dict]:
     """Videos/s and frames/s in one process, keyframe-only and dense, plus peak memory."""
     data, render = DataParams.from_params(params), RenderParams.from_params(params)
@@ -60,10 +64,6 @@ def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:
                      "frames_per_s": round(len(images) / seconds, 1),
                      "peak_rss_mib": _peak_mib()})
     return rows
-
-
-def _peak_mib() -> float:
-    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
 def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dict]:

@@ -145,9 +145,9 @@ def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
 
 
 def sample_gif(model: VideoModel, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
-               n_videos: int = 2, tile: int = 128) -> None:
-    """Ground truth above, one imagined sample below, for the first videos of `data`."""
-    from PIL import Image
+               n_videos: int = 2) -> None:
+    """The first videos of `data` side by side: each one's ground truth, then a prior sample of it."""
+    from seepp.viz import side_by_side_gif
 
     picked = torch.arange(min(n_videos, len(data)))
     truth = to_float(data.frames[picked]).to(device)
@@ -157,9 +157,9 @@ def sample_gif(model: VideoModel, data: Sequences, vectors: StepVectors, path: P
     imagined = model.generate(truth[:, 0], None if step_vectors is None else step_vectors.to(device),
                               truth.shape[1] - 1, torch.Generator(device=device).manual_seed(seed))
     model.train(was_training)
-    grid = torch.cat([torch.cat(list(truth), 3), torch.cat(list(imagined), 3)], 2)  # [T, 3, 2*64, n*64]
-    images = [Image.fromarray(frame).resize((tile * len(picked), tile * 2), Image.NEAREST) for frame in to_uint8(grid)]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=400, loop=0)
+    videos = [to_uint8(x) for pair in zip(truth, imagined) for x in pair]
+    labels = [f"{name} {data.video_ids[i]}" for i in picked.tolist() for name in ("truth", "sample")]
+    side_by_side_gif(videos, labels, path)
 
 
 def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, out_dir: Path, run=None,
