@@ -156,6 +156,8 @@ stages:
     outs:
       - metrics/video_keyframes.json:
           cache: false
+      - reports/showcase:
+          cache: false
     metrics:
       - metrics/video.json:
           cache: false

@@ -73,3 +73,4 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
 
 evaluate:  # the video model on its split's test videos
   samples: 4  # z samples per test video (image metrics: mean over them and best of them)
+  showcase: 3  # test videos of each split that every run imagines, for the report's figures and gallery

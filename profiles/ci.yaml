@@ -33,3 +33,4 @@ video:
   checkpoint_every: 5
 evaluate:
   samples: 2
+  showcase: 1

@@ -7,6 +7,7 @@ from pathlib import Path
 
 VIDEO_METRICS = Path("metrics/video.json")
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
+SHOWCASE_DIR = Path("reports/showcase")  # every run imagines the same few test videos (seepp.evaluate.showcase)
 TABLES = Path("metrics/tables.md")
 FIGURES_DIR = Path("reports")
 KEYFRAME_FIGURE = "fig5_keyframe_accuracy.png"
