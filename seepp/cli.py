@@ -10,12 +10,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.config import DATA_METRICS, MANIFEST_DIR, PARAMS_FILE, RAW_DIR, load_params
+from seepp.config import DATA_METRICS, MANIFEST_DIR, PARAMS_FILE, RAW_DIR, SPLITS, load_params
 from seepp.errors import SeeppError, run_or_exit
 from seepp.files import write_json
 from seepp.language import TEXT_ENCODER_DIR
 from seepp.ocr import OCR_DIR
-from seepp.video import VIDEO_DIR
+from seepp.video import MODELS, VIDEO_DIR
 
 app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.",
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
@@ -406,15 +406,44 @@ def _print_rows(title: str, rows: list[dict], headers: dict[str, str], as_json: 
     Console().print(table)
 
 
+@app.command()
+def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
+           splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
+           modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
+           profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
+           jobs: int = typer.Option(1, help="experiments run at once")):
+    """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
+    reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`."""
+    from seepp import profiles
+    from seepp.evaluate import FIGURES_DIR, TABLES
+    from seepp.evaluate.ablation import ablate as run_ablation
+    from seepp.evaluate.ablation import combinations, run_name
+    from seepp.evaluate.report import write_report
+
+    params = load_params(PARAMS_FILE)
+    own = run_name(params.get("model"), params.get("split"), params.get("video", {}).get("mode", "keyframe"))
+    runs = combinations(*(value.split(",") for value in (models, splits, modes)))
+    if not profile:
+        runs = [(name, arguments) for name, arguments in runs if name != own]
+    if not runs:
+        raise SeeppError(f"nothing to run: {own} is the workspace's own run (`dvc repro`)")
+    failed = run_ablation(Path.cwd(), runs, profiles.set_arguments(profile) if profile else [], jobs, typer.echo)
+    found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
+    typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
+    if failed:
+        raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
+
+
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
 def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)")):
     """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides."""
     from seepp import profiles
+    from seepp.evaluate.ablation import dvc_environment
 
     command = ["dvc", "exp", "run", *profiles.set_arguments(profile)] if profile else ["dvc", "repro"]
     command += ctx.args
     typer.echo("$ " + " ".join(command), err=True)
-    code = subprocess.call(command)
+    code = subprocess.call(command, env=dvc_environment())
     if code:
         raise SeeppError(f"{command[0]} {command[1]} failed (exit {code})")
 

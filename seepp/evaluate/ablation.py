@@ -1,0 +1,100 @@
+"""The ablation: every video model on both splits (and, if asked, both modes) as DVC experiments.
+
+`seepp ablate` queues one experiment per combination (`dvc exp run --queue -n NAME -S
+model=... -S split=...`), runs the queue, saves each finished experiment's git-tracked
+results under reports/runs/NAME/ (the report reads them there, so a fresh clone, which has
+no experiment refs, still has every row), then writes the report.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from seepp.config import SPLITS
+from seepp.errors import SeeppError
+from seepp.video import MODELS, MODES
+
+RUNS_DIR = Path("reports/runs")
+# What a saved run keeps of its experiment's commit: the params and lock that made it, its
+# metrics, and its showcase (a folder: every file in it)
+RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video_keyframes.json", "metrics/train.json",
+             "metrics/planner.json", "reports/showcase")
+
+
+def run_name(model: str, split: str, mode: str) -> str:
+    return f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}")
+
+
+def combinations(models: list[str], splits: list[str], modes: list[str]) -> list[tuple[str, list[str]]]:
+    """(experiment name, its -S arguments) per combination, in the order given."""
+    for values, known, what in ((models, MODELS, "model"), (splits, SPLITS, "split"), (modes, MODES, "mode")):
+        unknown = [v for v in values if v not in known]
+        if unknown or not values:
+            raise SeeppError(f"unknown {what} {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
+    return [(run_name(model, split, mode), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}"])
+            for model in models for split in splits for mode in modes]
+
+
+def dvc_environment() -> dict:
+    """Stages import the seepp of the checkout they run in (an experiment's temporary copy),
+    not whichever clone the shared venv's editable install last pointed at."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [".", os.environ.get("PYTHONPATH")]))}
+
+
+def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", *args], cwd=root, capture_output=True)
+
+
+def experiment_refs(root: Path) -> dict[str, str]:
+    """Experiment name -> its ref (refs/exps/ab/cdef.../NAME), leaving out DVC's queue internals."""
+    refs = _git(root, "for-each-ref", "--format=%(refname)", "refs/exps").stdout.decode().split()
+    named = {}
+    for ref in sorted(refs):
+        parts = ref.split("/")
+        if len(parts) == 5 and len(parts[2]) == 2:
+            named[parts[-1]] = ref
+    return named
+
+
+def save_run(root: Path, ref: str, out: Path) -> None:
+    """Copy the experiment's RUN_FILES at its commit into `out` (replacing what was there)."""
+    listed = _git(root, "ls-tree", "-r", "--name-only", ref, "--", *RUN_FILES).stdout.decode().split("\n")
+    if "metrics/video.json" not in listed:
+        raise SeeppError(f"experiment {ref.rsplit('/', 1)[-1]} has no metrics/video.json: it never evaluated")
+    partial = out.with_name(out.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    for path in filter(None, listed):
+        target = partial / path
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(_git(root, "show", f"{ref}:{path}").stdout)
+    shutil.rmtree(out, ignore_errors=True)
+    partial.replace(out)
+
+
+def ablate(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: list[str], jobs: int, echo) -> list[str]:
+    """Queue and run the experiments, save each finished one; -> the names that did not finish."""
+    root = Path(root)
+    existing = experiment_refs(root)
+    stale = [name for name, _ in runs if name in existing]
+    if stale:  # a name is an experiment's identity: the new run replaces the old
+        subprocess.run(["dvc", "exp", "remove", *stale], cwd=root, check=True, env=dvc_environment())
+    for name, arguments in runs:
+        command = ["dvc", "exp", "run", "--queue", "-n", name, *profile_arguments, *arguments]
+        echo("$ " + " ".join(command))
+        if subprocess.call(command, cwd=root, env=dvc_environment()):
+            raise SeeppError(f"could not queue experiment {name}")
+    command = ["dvc", "exp", "run", "--run-all", "--jobs", str(jobs)]
+    echo("$ " + " ".join(command))
+    subprocess.call(command, cwd=root, env=dvc_environment())
+    finished = experiment_refs(root)
+    failed = []
+    for name, _ in runs:
+        if name in finished:
+            save_run(root, finished[name], root / RUNS_DIR / name)
+            echo(f"saved {RUNS_DIR / name}")
+        else:
+            failed.append(name)
+    return failed
