@@ -168,12 +168,19 @@ stages:
     deps:
       - stages/report.py
       - seepp/evaluate/report.py
+      - seepp/evaluate/showcase.py
       - metrics/video.json
       - metrics/planner.json
     outs:
       - metrics/tables.md:
           cache: false
       - reports/fig5_keyframe_accuracy.png:
+          cache: false
+      - reports/fig3_qualitative.png:
+          cache: false
+      - reports/fig4_seen_unseen.png:
+          cache: false
+      - reports/gallery.html:
           cache: false
 
 plots:

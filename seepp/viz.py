@@ -53,3 +53,24 @@ def side_by_side_gif(videos: list, labels: list[str], path: Path, tile: int = 12
             draw.text((k * tile + 4, 3), label, fill="black", font=font)
         images.append(canvas)
     images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
+
+
+def labelled_rows(rows: list[tuple[str, object]], lines: list[str], tile: int = 96, label_width: int = 220):
+    """Rows of frames ([N, H, W, 3] uint8 each), each after its label, under a header of text lines."""
+    font = ImageFont.truetype(str(_FONT_FILE), 13)
+    line_height = font.size + 4
+    n_frames = max((len(frames) for _, frames in rows), default=5)
+    width = label_width + tile * n_frames
+    wrapped = [part for line in lines for part in textwrap.wrap(line, width=int(width / (font.size * 0.52)))]
+    header = line_height * len(wrapped) + 8
+    image = Image.new("RGB", (width, header + tile * len(rows) + 4), "white")
+    draw = ImageDraw.Draw(image)
+    for j, line in enumerate(wrapped):
+        draw.text((6, 4 + j * line_height), line, fill="black", font=font)
+    for r, (label, frames) in enumerate(rows):
+        top = header + r * tile
+        for j, part in enumerate(textwrap.wrap(label, width=int(label_width / (font.size * 0.52)))):
+            draw.text((6, top + tile // 3 + j * line_height), part, fill="black", font=font)
+        for k, frame in enumerate(frames):
+            image.paste(Image.fromarray(frame).resize((tile, tile), Image.NEAREST), (label_width + k * tile, top))
+    return image

@@ -1,4 +1,5 @@
-"""DVC stage `report`: metrics/tables.md, the paper's tables with every evaluated run beside the paper's rows.
+"""DVC stage `report`: metrics/tables.md (the paper's tables, every evaluated run beside the paper's rows),
+the paper's Figs. 3, 4 and 5 and reports/gallery.html.
 
 Always re-run: DVC experiments made since (`dvc exp run -S model=csm`) add rows without
 changing any dependency.

@@ -1,5 +1,6 @@
 """The evaluation's arithmetic against hand-computed values, and a whole pass on the ci dataset."""
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -127,3 +128,23 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
     assert metrics["ocr_vs_plan"]["all_keyframes"]["slots"] == 2 * 2 * (1 + 2 + 3 + 4)
     assert 0 <= metrics["final_frame_letter"]["accuracy"] <= 100
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
+
+
+def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
+    from seepp.evaluate.showcase import showcase_videos, split_rows, write_showcase
+    from seepp.video.imagine import imagine
+
+    videos = tiny_csm["train"] + tiny_csm["test"]
+    showcase = showcase_videos(videos, 1)
+    assert [split for split, _ in showcase] == ["random", "unseen"]
+    assert showcase[0][1] == min(tiny_csm["test"], key=lambda v: v["video_id"])
+    write_showcase(tiny_csm["predictor"], TruthPlanner(videos), showcase, tiny_csm["frames"], 7, tmp_path)
+    index = json.loads((tmp_path / "showcase.json").read_text())
+    assert [v["video_id"] for v in index["videos"]] == [v["video_id"] for _, v in showcase]
+    video = showcase[0][1]
+    assert index["videos"][0]["planner_plan"] == video["plan"] and index["videos"][0]["test_of"] == "random"
+    rows = split_rows((tmp_path / f"{video['video_id']}.png").read_bytes())
+    truth = read_sequences(tiny_csm["frames"], [video], "keyframe").frames[0].permute(0, 2, 3, 1).numpy()
+    assert (rows["truth"] == truth).all()  # PNG is lossless
+    imagined = imagine(tiny_csm["predictor"], truth[0], video["task"], [parse_action(t) for t in video["plan"]], 1, 7)
+    assert (rows["truth_plan"] == imagined[0]).all() and (rows["planner_plan"] == imagined[0]).all()

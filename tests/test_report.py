@@ -2,10 +2,15 @@
 
 import copy
 import json
+import re
 import subprocess
 
-from seepp.evaluate.report import (PAPER_TABLE_II, Run, gather_runs, keyframe_figure, table_one, table_two,
-                                  tables_markdown)
+import numpy as np
+import yaml
+from PIL import Image
+
+from seepp.evaluate.report import (PAPER_TABLE_II, Run, gallery_html, gather_runs, keyframe_figure, table_one,
+                                  table_two, tables_markdown, write_report)
 
 VIDEO = {
     "model": "ecsm", "split": "random", "mode": "keyframe", "test_videos": 2, "samples": 2,
@@ -35,7 +40,7 @@ def test_table_one_rows_and_the_paper():
 
 
 def test_table_two_final_keyframe_or_word_letters():
-    lines = table_two([Run("exp-a", NOPLAN), Run("workspace", VIDEO)]).splitlines()
+    lines = table_two([Run("exp-a", NOPLAN, "experiment"), Run("workspace", VIDEO)]).splitlines()
     assert lines[2] == "| See-PP (ECSM) | random | keyframe | workspace | 34.00 | 9.00 | 5.00 |"  # keyframe 4
     assert lines[3] == "| SVG-LP | random | keyframe | exp-a | n/a | 1.50 | n/a |"
     assert f"| {PAPER_TABLE_II['ecsm']['color']:.3f}" in "\n".join(lines)
@@ -44,15 +49,17 @@ def test_table_two_final_keyframe_or_word_letters():
 def test_one_row_per_model_split_and_mode_the_workspace_first():
     older = copy.deepcopy(VIDEO)
     older["image_vs_truth"]["mean_over_samples"]["ssim"] = 0.5
-    text = table_one([Run("exp-old", older), Run("workspace", VIDEO)])
+    text = table_one([Run("exp-old", older, "experiment"), Run("workspace", VIDEO)])
     assert "exp-old" not in text and text.count("| See-PP (ECSM) | random |") == 1
     unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
-    assert table_one([Run("workspace", VIDEO), Run("exp-unseen", unseen)]).count("| See-PP (ECSM) | ") == 2
+    both = table_one([Run("workspace", VIDEO), Run("exp-unseen", unseen, "experiment")])
+    assert both.count("| See-PP (ECSM) | ") == 2
 
 
 def test_markdown_has_every_table():
-    text = tables_markdown([Run("workspace", VIDEO)], PLANNER)
+    text = tables_markdown([Run("workspace", VIDEO)], [PLANNER, {**PLANNER, "split": "unseen"}, PLANNER])
     assert text.count("\n| model |") == 2 and "| See-PP, constrained decoding (random split) | 100.0 |" in text
+    assert text.count("decoding (random split)") == 2 and text.count("decoding (unseen split)") == 2
     assert "*Each cell:" in text and "*The planner plans" in text
 
 
@@ -70,8 +77,9 @@ def test_experiments_are_read_from_their_git_refs(tmp_path):
     git("update-ref", "refs/exps/ab/cdef0123/lucid-fern", git("rev-parse", "HEAD"))
     git("update-ref", "refs/exps/celery/stash", git("rev-parse", "HEAD"))  # DVC's queue: not an experiment
     (tmp_path / "metrics" / "video.json").write_text(json.dumps(VIDEO))  # the workspace moved on
-    runs = gather_runs(tmp_path, "metrics/video.json")
+    runs = gather_runs(tmp_path)
     assert [(r.name, r.video["model"]) for r in runs] == [("workspace", "ecsm"), ("lucid-fern", "svg_lp")]
+    assert runs[1].json("metrics/video.json") == NOPLAN and runs[1].folder is None
 
 
 def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
@@ -83,7 +91,77 @@ def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
     monkeypatch.setattr(matplotlib.axes.Axes, "plot",
                         lambda self, *a, **k: drawn.append(k["label"]) or plot(self, *a, **k))
     unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
-    keyframe_figure([Run("workspace", VIDEO), Run("exp", unseen), Run("exp2", NOPLAN)], tmp_path / "fig.png")
+    runs = [Run("workspace", VIDEO), Run("exp", unseen, "experiment"), Run("exp2", NOPLAN, "experiment")]
+    keyframe_figure(runs, tmp_path / "fig.png")
     assert drawn == ["See-PP (ECSM), random", "See-PP (ECSM), unseen"] * 3  # 3 panels; SVG-LP has no plan
     with Image.open(tmp_path / "fig.png") as image:
         assert image.size == (1000, 320)
+
+
+PARAMS = {"seed": 0, "split": "random", "model": "ecsm", "data": {"n_videos": 600}, "video": {"mode": "keyframe"}}
+
+
+def _run_folder(folder, video, params, showcase=("v00001",), tile=8):
+    """A run's files as evaluate writes them: params, metrics/video.json, a showcase of real PNGs."""
+    (folder / "metrics").mkdir(parents=True)
+    (folder / "params.yaml").write_text(yaml.safe_dump(params))
+    (folder / "metrics" / "video.json").write_text(json.dumps(video))
+    shown = folder / "reports" / "showcase"
+    shown.mkdir(parents=True)
+    entries = []
+    for i, video_id in enumerate(showcase):
+        rows = np.random.default_rng(i).integers(0, 255, (3 * tile, 5 * tile, 3), dtype=np.uint8)
+        Image.fromarray(rows).save(shown / f"{video_id}.png")
+        entries.append({"video_id": video_id, "test_of": "random" if i == 0 else "unseen",
+                        "task": "Spell the word MATE",
+                        "word": "MATE", "truth_plan": ["Pick and place the red M on the leftmost quarter of the board"],
+                        "planner_plan": None if video["model"] == "svg_lp" else ["Pick <the> plan"]})
+    (shown / "showcase.json").write_text(json.dumps({"model": video["model"], "rows": [], "videos": entries}))
+
+
+def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(tmp_path, monkeypatch):
+    import seepp.viz
+
+    drawn = []
+    draw = seepp.viz.labelled_rows
+    monkeypatch.setattr(seepp.viz, "labelled_rows",
+                        lambda rows, lines: drawn.append((rows, lines)) or draw(rows, lines))
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    _run_folder(tmp_path, VIDEO, PARAMS, showcase=("v00001", "v00002"))
+    runs_dir = tmp_path / "reports" / "runs"
+    _run_folder(runs_dir / "svg_lp-random", NOPLAN, {**PARAMS, "model": "svg_lp"}, showcase=("v00001", "v00002"))
+    unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
+    _run_folder(runs_dir / "ecsm-unseen", unseen, {**PARAMS, "split": "unseen"}, showcase=("v00001", "v00002"))
+    other_profile = {**PARAMS, "data": {"n_videos": 24}}  # another profile's run: not comparable
+    _run_folder(runs_dir / "ci-run", {**NOPLAN, "model": "csm"}, other_profile)
+
+    runs = write_report(tmp_path, tmp_path / "metrics" / "tables.md", tmp_path / "reports")
+    assert [(r.name, r.source) for r in runs] == [("workspace", "workspace"), ("ecsm-unseen", "saved"),
+                                                  ("svg_lp-random", "saved")]
+    tables = (tmp_path / "metrics" / "tables.md").read_text()
+    assert "| SVG-LP | random | keyframe | svg_lp-random |" in tables and "ci-run" not in tables
+    page = tmp_path / "reports" / "gallery.html"
+    sources = re.findall(r'<img src="([^"]+)"', page.read_text())
+    assert len(sources) == 2 * 3  # two showcase tasks, three runs
+    assert all((page.parent / source).is_file() for source in sources)
+    assert "runs/svg_lp-random/reports/showcase/v00002.png" in sources and "showcase/v00001.png" in sources
+    for figure in ("fig3_qualitative.png", "fig4_seen_unseen.png", "fig5_keyframe_accuracy.png"):
+        with Image.open(tmp_path / "reports" / figure) as image:
+            assert image.size[0] > 500
+    labels = [[label for label, _ in rows] for rows, _ in drawn]
+    assert labels == [["ground truth", "See-PP (ECSM) (random split)", "SVG-LP (random split)"],  # Fig. 3
+                      ["ground truth", "See-PP (ECSM) (unseen split)", "See-PP (ECSM) (random split)"]]  # Fig. 4
+    assert "v00001" in drawn[0][1][0] and "v00002" in drawn[1][1][0]  # each figure on its split's test video
+
+
+def test_an_experiment_only_in_git_has_its_gallery_images_written_beside_the_page(tmp_path):
+    png = (tmp_path / "a.png")
+    Image.fromarray(np.zeros((24, 40, 3), dtype=np.uint8)).save(png)
+    index = {"videos": [{"video_id": "v00009", "test_of": "random", "task": "Spell the word <B>", "word": "B",
+                         "truth_plan": [], "planner_plan": None}]}
+    files = {"reports/showcase/showcase.json": json.dumps(index).encode(),
+             "reports/showcase/v00009.png": png.read_bytes()}
+    run = Run("lucid-fern", NOPLAN, "experiment", files.get)
+    text = gallery_html([run], tmp_path / "out" / "gallery.html")
+    assert '<img src="gallery/lucid-fern/v00009.png"' in text and "Spell the word &lt;B&gt;" in text
+    assert (tmp_path / "out" / "gallery" / "lucid-fern" / "v00009.png").read_bytes() == png.read_bytes()

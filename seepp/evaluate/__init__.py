@@ -11,3 +11,6 @@ SHOWCASE_DIR = Path("reports/showcase")  # every run imagines the same few test 
 TABLES = Path("metrics/tables.md")
 FIGURES_DIR = Path("reports")
 KEYFRAME_FIGURE = "fig5_keyframe_accuracy.png"
+QUALITATIVE_FIGURE = "fig3_qualitative.png"
+SEEN_UNSEEN_FIGURE = "fig4_seen_unseen.png"
+GALLERY = "gallery.html"

@@ -1,13 +1,26 @@
 """The paper's tables, with See-PP's runs beside the paper's own rows (metrics/tables.md).
 
-A run is one evaluated (model, split, mode): its metrics/video.json. Runs come from the
-workspace and from every DVC experiment (`dvc exp show`), so `dvc exp run -S model=csm`
-adds a row.
+A run is one evaluated (model, split, mode): its metrics/video.json, and the showcase its
+evaluate stage imagined. Runs come from the workspace, from every DVC experiment (so
+`dvc exp run -S model=csm` adds a row) and from the runs `seepp ablate` saved.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import html
+import json
+import os
+import subprocess
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from seepp.evaluate import (GALLERY, KEYFRAME_FIGURE, QUALITATIVE_FIGURE, SEEN_UNSEEN_FIGURE, SHOWCASE_DIR,
+                            VIDEO_METRICS)
+from seepp.evaluate.ablation import RUNS_DIR, experiment_refs
+from seepp.evaluate.showcase import INDEX, split_rows
 
 # The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
 # [0, 1]: PSNR 63.9 dB would mean MSE 4e-7, so its scales are not ours) and Table II
@@ -29,14 +42,24 @@ NAMES = {"ecsm": "See-PP (ECSM)", "ecsm_noplan": "See-PP w/o planning", "csm": "
 PAPER_SPLIT = "random"  # the paper's tables are on its random split
 
 
+SOURCES = ("workspace", "experiment", "saved")  # where a run's files are read from, preferred first
+
+
 @dataclass(frozen=True)
 class Run:
-    name: str  # "workspace" or the DVC experiment's name
+    name: str  # "workspace", the DVC experiment's name, or the saved run's folder name
     video: dict  # its metrics/video.json
+    source: str = "workspace"
+    read: Callable[[str], bytes | None] = field(default=lambda path: None, compare=False, repr=False)
+    folder: Path | None = None  # where its files lie on disk (the workspace, a saved run); None: only in git
 
     @property
     def key(self) -> tuple:
         return self.video["model"], self.video["split"], self.video.get("mode", "keyframe")
+
+    def json(self, path: str) -> dict | None:
+        data = self.read(path)
+        return json.loads(data) if data else None
 
 
 def _number(value, digits: int) -> str:
@@ -46,10 +69,11 @@ def _number(value, digits: int) -> str:
 
 
 def _distinct(runs: list[Run]) -> list[Run]:
-    """One run per (model, split, mode): the workspace's where it has one, else the first experiment."""
+    """One run per (model, split, mode): the workspace's where it has one, else an experiment's (made since
+    the ablation was saved), else the saved run's; the first of them in the order given."""
     chosen: dict[tuple, Run] = {}
     for run in runs:
-        if run.key not in chosen or run.name == "workspace":
+        if run.key not in chosen or SOURCES.index(run.source) < SOURCES.index(chosen[run.key].source):
             chosen[run.key] = run
     order = list(NAMES)
     return sorted(chosen.values(), key=lambda r: (order.index(r.key[0]) if r.key[0] in order else 99, r.key[1:]))
@@ -89,24 +113,32 @@ def table_two(runs: list[Run]) -> str:
     return "\n".join(lines)
 
 
-def planner_table(planner: dict) -> str:
+def planner_table(planners: list[dict]) -> str:
+    """A row per decoding for each split's planner (the first metrics/planner.json given per split)."""
     lines = ["| planner | action success % | task success % | task success, novel words % | spelled in pybullet % |",
              "|---|---|---|---|---|"]
-    for decoding in ("free", "constrained"):
-        words, novel = planner[decoding]["test_words"], planner[decoding]["novel_test_words"]
-        lines.append(f"| See-PP, {decoding} decoding ({planner['split']} split) | {words['action_success']} | "
-                     f"{words['task_success']} | {novel['task_success']} | {planner[decoding]['simulator_spelled']} |")
-    paper = planner["paper"]
+    by_split = {}
+    for planner in planners:
+        by_split.setdefault(planner["split"], planner)
+    for split, planner in by_split.items():
+        for decoding in ("free", "constrained"):
+            words, novel = planner[decoding]["test_words"], planner[decoding]["novel_test_words"]
+            lines.append(f"| See-PP, {decoding} decoding ({split} split) | {words['action_success']} | "
+                         f"{words['task_success']} | {novel['task_success']} | "
+                         f"{planner[decoding]['simulator_spelled']} |")
+    paper = planners[0]["paper"]
     lines.append(f"| the paper (GPT-2-medium, blind) | {paper['action_success']} | {paper['task_success']} "
                  "| n/a | n/a |")
     return "\n".join(lines)
 
 
-def tables_markdown(runs: list[Run], planner: dict | None) -> str:
+def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
     parts = [
         "# See-PP against the paper",
-        "Written by the `report` stage from the evaluated runs (the workspace and every DVC experiment); "
-        "the paper's rows are its published numbers.",
+        "Written by the `report` stage from the evaluated runs at the workspace's params but for model, split "
+        "and mode (the workspace, every DVC experiment, every run `seepp ablate` saved in reports/runs/); the "
+        "paper's rows are its published numbers. Figures: reports/fig3_qualitative.png, fig4_seen_unseen.png, "
+        "fig5_keyframe_accuracy.png; every model on every showcase task: reports/gallery.html.",
         "## Table I: imagined keyframes against the ground truth",
         table_one(runs),
         "*Each cell: the mean over the samples of each test video (in brackets: the best of them on that metric), "
@@ -121,34 +153,61 @@ def tables_markdown(runs: list[Run], planner: dict | None) -> str:
         "without a plan: percent of the final board's 4 slots holding the word's letter (the paper's word-level "
         "measure).*",
     ]
-    if planner is not None:
-        parts += ["## The planner", planner_table(planner),
+    if planners:
+        parts += ["## The planner", planner_table(planners),
                   "*Action success: the share of steps, in order, that are executable and put the word's letter in "
                   "its slot; task success: plans whose 4 steps all do (the paper's measure).*"]
     return "\n\n".join(parts) + "\n"
 
 
-def gather_runs(root, video_metrics) -> list[Run]:
-    """The workspace's evaluated run and each DVC experiment's: its metrics/video.json at its
-    commit. Experiments are read from their git refs (refs/exps/...), not through DVC, so
-    this also works inside a running `dvc repro`, which holds DVC's lock."""
-    import json
-    import subprocess
-    from pathlib import Path
+VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must agree on every other param
 
+
+def _shared_params(text: bytes | None) -> dict | None:
+    """A params.yaml without the VARIED keys (None: no params file)."""
+    if not text:
+        return None
+    params = yaml.safe_load(text) or {}
+    for dotted in VARIED:
+        *parents, leaf = dotted.split(".")
+        node = params
+        for key in parents:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return params
+
+
+def _file_reader(folder: Path) -> Callable[[str], bytes | None]:
+    return lambda path: (folder / path).read_bytes() if (folder / path).is_file() else None
+
+
+def _git_reader(root: Path, ref: str) -> Callable[[str], bytes | None]:
+    def read(path: str) -> bytes | None:
+        shown = subprocess.run(["git", "show", f"{ref}:{path}"], cwd=root, capture_output=True)
+        return shown.stdout if shown.returncode == 0 else None
+
+    return read
+
+
+def gather_runs(root) -> list[Run]:
+    """Every evaluated run at the workspace's params (but for VARIED): the workspace's own, each DVC
+    experiment's (its files at its commit, read with git from refs/exps, not through DVC, so this also
+    works inside a running `dvc repro`, which holds DVC's lock), and each run `seepp ablate` saved
+    under reports/runs/ (which a fresh clone, having no experiment refs, still has)."""
+    root = Path(root)
+    candidates = [("workspace", "workspace", _file_reader(root), root)]
+    saved = sorted(p.name for p in (root / RUNS_DIR).iterdir() if p.is_dir()) if (root / RUNS_DIR).is_dir() else []
+    for name, ref in experiment_refs(root).items():
+        if name not in saved:  # a saved experiment is read from its saved copy
+            candidates.append((name, "experiment", _git_reader(root, ref), None))
+    candidates += [(name, "saved", _file_reader(root / RUNS_DIR / name), root / RUNS_DIR / name) for name in saved]
+    params = _shared_params(_file_reader(root)("params.yaml"))
     runs = []
-    path = Path(root) / video_metrics
-    if path.is_file():
-        runs.append(Run("workspace", json.loads(path.read_text())))
-    refs = subprocess.run(["git", "for-each-ref", "--format=%(refname)", "refs/exps"], cwd=root,
-                          capture_output=True, text=True).stdout.split()
-    for ref in sorted(refs):
-        parts = ref.split("/")
-        if len(parts) != 5 or len(parts[2]) != 2:  # refs/exps/ab/cdef.../NAME; not DVC's queue internals
-            continue
-        shown = subprocess.run(["git", "show", f"{ref}:{video_metrics}"], cwd=root, capture_output=True, text=True)
-        if shown.returncode == 0:  # an experiment that never ran the evaluate stage has none
-            runs.append(Run(ref.rsplit("/", 1)[-1], json.loads(shown.stdout)))
+    for name, source, read, folder in candidates:
+        video = read(str(VIDEO_METRICS))
+        if video and _shared_params(read("params.yaml")) == params:  # no evaluate stage run: no metrics
+            runs.append(Run(name, json.loads(video), source, read, folder))
     return runs
 
 
@@ -178,18 +237,102 @@ def keyframe_figure(runs: list[Run], path) -> None:
     plt.close(figure)
 
 
+def _showcase(run: Run) -> dict | None:
+    return run.json(f"{SHOWCASE_DIR}/{INDEX}")
+
+
+def _showcase_rows(run: Run, video_id: str) -> dict | None:
+    png = run.read(f"{SHOWCASE_DIR}/{video_id}.png")
+    return split_rows(png) if png else None
+
+
+def _label(run: Run) -> str:
+    model, split, mode = run.key
+    return f"{NAMES.get(model, model)} ({split} split" + ("" if mode == "keyframe" else f", {mode}") + ")"
+
+
+def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]], title: str, path) -> None:
+    """The first showcase video from `test_of`'s test set: its ground truth, then each wanted (model, split)
+    run that has evaluated, imagining it along its planner's plan (the paper's Figs. 3 and 4)."""
+    from seepp.viz import labelled_rows
+
+    chosen = {run.key[:2]: run for run in _distinct(runs) if run.key[2] == "keyframe" and _showcase(run)}
+    shown = [chosen[key] for key in wanted if key in chosen]
+    videos = [v for v in _showcase(shown[0])["videos"] if v["test_of"] == test_of] if shown else []
+    if not videos:
+        labelled_rows([], [title, f"no evaluated run has a showcase video of the {test_of} split yet: "
+                                  "`dvc repro evaluate`, `seepp ablate`"]).save(path)
+        return
+    video = videos[0]
+    rows = [("ground truth", _showcase_rows(shown[0], video["video_id"])["truth"])]
+    rows += [(_label(run), _showcase_rows(run, video["video_id"])["planner_plan"]) for run in shown]
+    plan = next((v["planner_plan"] for v in _showcase(shown[0])["videos"] if v["video_id"] == video["video_id"]),
+                None)
+    lines = [f"{title}: \"{video['task']}\" ({video['video_id']}, a test video of the {test_of} split)",
+             "planner's plan: " + (" / ".join(plan) if plan else "none"),
+             "ground truth: the dataset's own video (its order may differ from the planner's)"]
+    labelled_rows(rows, lines).save(path)
+
+
+QUALITATIVE = [("ecsm", "random"), ("ecsm_noplan", "random"), ("csm", "random"), ("svg_lp", "random")]
+SEEN_UNSEEN = [("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
+
+
+def gallery_html(runs: list[Run], page: Path) -> str:
+    """A static page: each showcase task with its plan, the ground truth and every run's imagined
+    keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
+    git has its PNGs written beside the page (gallery/NAME/)."""
+    distinct = [run for run in _distinct(runs) if _showcase(run)]
+    videos = {v["video_id"]: v for run in distinct for v in _showcase(run)["videos"]}
+    parts = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8"><title>See-PP gallery</title>',
+             "<style>body{font-family:sans-serif;margin:2em;max-width:90em}figure{display:inline-block;margin:.5em;"
+             "vertical-align:top;width:22em}img{width:100%;image-rendering:pixelated}figcaption{font-size:.85em}"
+             "ol{margin:.2em 0 .2em 1.2em;padding:0}</style></head><body>",
+             "<h1>See-PP: imagined test tasks</h1>",
+             "<p>Every run imagines the same showcase videos, whatever split it was trained on. Each image: the 5 "
+             "keyframes in three rows: the ground truth, the model along the ground-truth plan, the model along "
+             "its planner's plan (models without a plan: the same frames). Written by the <code>report</code> "
+             "stage.</p>"]
+    if not videos:
+        parts.append("<p>No evaluated run has a showcase yet: <code>dvc repro evaluate</code>.</p>")
+    for video_id, video in sorted(videos.items(), key=lambda item: (item[1]["test_of"], item[0])):
+        parts.append(f"<section><h2>{html.escape(video['task'])} <small>({video_id}, a test video of the "
+                     f"{video['test_of']} split)</small></h2><p>Ground-truth plan:</p><ol>"
+                     + "".join(f"<li>{html.escape(step)}</li>" for step in video["truth_plan"]) + "</ol>")
+        for run in distinct:
+            entry = next((v for v in _showcase(run)["videos"] if v["video_id"] == video_id), None)
+            if entry is None:
+                continue
+            source = f"{SHOWCASE_DIR}/{video_id}.png"
+            if run.folder is not None:
+                image = Path(os.path.relpath(run.folder / source, page.parent))
+            else:
+                image = Path("gallery") / run.name / f"{video_id}.png"
+                (page.parent / image).parent.mkdir(parents=True, exist_ok=True)
+                (page.parent / image).write_bytes(run.read(source))
+            plan = entry["planner_plan"]
+            caption = "planner's plan: " + ("<ol>" + "".join(f"<li>{html.escape(s)}</li>" for s in plan) + "</ol>"
+                                            if plan else "none")
+            parts.append(f'<figure><img src="{image.as_posix()}" alt="{html.escape(_label(run))}">'
+                         f"<figcaption><b>{html.escape(_label(run))}</b>, run {html.escape(run.name)}<br>"
+                         f"{caption}</figcaption></figure>")
+        parts.append("</section>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
 def write_report(root, out, figures_dir) -> list[Run]:
-    """metrics/tables.md and the figures from every evaluated run; returns the runs it found."""
-    import json
-    from pathlib import Path
-
-    from seepp.evaluate import KEYFRAME_FIGURE, VIDEO_METRICS
-
-    runs = gather_runs(root, VIDEO_METRICS)
-    planner_file = Path(root) / "metrics" / "planner.json"
-    planner = json.loads(planner_file.read_text()) if planner_file.is_file() else None
-    Path(out).write_text(tables_markdown(runs, planner))
-    Path(figures_dir).mkdir(parents=True, exist_ok=True)
-    keyframe_figure(runs, Path(figures_dir) / KEYFRAME_FIGURE)
+    """metrics/tables.md, the figures and the gallery from every evaluated run; returns the runs it found."""
+    runs = gather_runs(root)
+    planners = [planner for planner in (run.json("metrics/planner.json") for run in _distinct(runs)) if planner]
+    workspace = _file_reader(Path(root))("metrics/planner.json")
+    if workspace:
+        planners.insert(0, json.loads(workspace))
+    Path(out).write_text(tables_markdown(runs, planners))
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    keyframe_figure(runs, figures_dir / KEYFRAME_FIGURE)
+    showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE)
+    showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE)
+    (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY))
     return runs
-
