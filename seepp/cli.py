@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from seepp.baseline import BASELINE, FLOORS
 from seepp.config import DATA_METRICS, MANIFEST_DIR, PARAMS_FILE, RAW_DIR, SPLITS, load_params
 from seepp.errors import SeeppError, run_or_exit
 from seepp.files import write_json
@@ -223,8 +224,8 @@ def _fresh_scene(word: str, seed: int):
 @app.command()
 def report(out: Path = typer.Option(Path("metrics/tables.md"), help="markdown file to write"),
            figures: Path = typer.Option(Path("reports"), help="folder for the figures")):
-    """The paper's tables with every evaluated run (workspace and DVC experiments) beside the paper's rows, and
-    the per-keyframe accuracy figure (the paper's Fig. 5)."""
+    """The paper's tables with every evaluated run (workspace, DVC experiments, saved ablation runs) beside the
+    paper's rows, its Figs. 3, 4 and 5, and reports/gallery.html."""
     from seepp.evaluate.report import write_report
 
     runs = write_report(Path.cwd(), out, figures)
@@ -411,13 +412,13 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
            profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
-           jobs: int = typer.Option(1, help="experiments run at once")):
+           jobs: int = typer.Option(1, help="experiments run at once"),
+           run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
     reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`."""
     from seepp import profiles
     from seepp.evaluate import FIGURES_DIR, TABLES
-    from seepp.evaluate.ablation import ablate as run_ablation
-    from seepp.evaluate.ablation import combinations, run_name
+    from seepp.evaluate.ablation import combinations, run_name, run_queue, save_runs
     from seepp.evaluate.report import write_report
 
     params = load_params(PARAMS_FILE)
@@ -427,11 +428,41 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
         runs = [(name, arguments) for name, arguments in runs if name != own]
     if not runs:
         raise SeeppError(f"nothing to run: {own} is the workspace's own run (`dvc repro`)")
-    failed = run_ablation(Path.cwd(), runs, profiles.set_arguments(profile) if profile else [], jobs, typer.echo)
+    if run:
+        run_queue(Path.cwd(), runs, profiles.set_arguments(profile) if profile else [], jobs, typer.echo)
+    failed = save_runs(Path.cwd(), [name for name, _ in runs], typer.echo)
     found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
     typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
     if failed:
         raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
+
+
+@app.command()
+def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
+          baseline: Path = typer.Option(BASELINE, help="the committed baseline"),
+          floors: Path = typer.Option(FLOORS, help="the key metrics' floors")):
+    """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline, and whether the key
+    metrics (planner task success, OCR on the ground truth, ECSM's final-frame letters) keep their floors."""
+    from seepp.baseline import check as run_check
+    from seepp.baseline import write_baseline
+
+    if update:
+        written = write_baseline(Path.cwd(), baseline)
+        typer.echo(f"{baseline}: {sum(map(len, written['metrics'].values()))} metrics at {written['commit'][:10]}")
+        return
+    moved, broken = run_check(Path.cwd(), baseline, floors)
+    table = Table(title=f"metrics against {baseline}" + ("" if moved else ": nothing moved"))
+    for header in ("file", "metric", "baseline", "now", "change"):
+        table.add_column(header)
+    for row in moved:
+        table.add_row(row["file"], row["key"], *("-" if row[k] is None else str(row[k])
+                                                 for k in ("old", "new", "change")))
+    Console().print(table)
+    for line in broken:
+        typer.echo(line, err=True)
+    if broken:
+        raise SeeppError(f"{len(broken)} key metric(s) below their floors in {floors}")
+    typer.echo(f"every key metric keeps its floor ({floors})")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from seepp.config import SPLITS
 from seepp.errors import SeeppError
+from seepp.files import write_json
 from seepp.video import MODELS, MODES
 
 RUNS_DIR = Path("reports/runs")
@@ -59,8 +60,11 @@ def experiment_refs(root: Path) -> dict[str, str]:
     return named
 
 
+ORIGIN = "saved_from.json"  # which experiment commit, on which baseline commit, a saved run was copied from
+
+
 def save_run(root: Path, ref: str, out: Path) -> None:
-    """Copy the experiment's RUN_FILES at its commit into `out` (replacing what was there)."""
+    """Copy the experiment's RUN_FILES at its commit into `out` (replacing what was there), and its origin."""
     listed = _git(root, "ls-tree", "-r", "--name-only", ref, "--", *RUN_FILES).stdout.decode().split("\n")
     if "metrics/video.json" not in listed:
         raise SeeppError(f"experiment {ref.rsplit('/', 1)[-1]} has no metrics/video.json: it never evaluated")
@@ -70,15 +74,17 @@ def save_run(root: Path, ref: str, out: Path) -> None:
         target = partial / path
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(_git(root, "show", f"{ref}:{path}").stdout)
+    commit, baseline = (_git(root, "rev-parse", "--verify", "-q", revision).stdout.decode().strip()
+                        for revision in (ref, f"{ref}^"))
+    write_json(partial / ORIGIN, {"experiment": ref.rsplit("/", 1)[-1], "ref": ref, "commit": commit,
+                                  "baseline_commit": baseline or None})
     shutil.rmtree(out, ignore_errors=True)
     partial.replace(out)
 
 
-def ablate(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: list[str], jobs: int, echo) -> list[str]:
-    """Queue and run the experiments, save each finished one; -> the names that did not finish."""
-    root = Path(root)
-    existing = experiment_refs(root)
-    stale = [name for name, _ in runs if name in existing]
+def run_queue(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: list[str], jobs: int, echo) -> None:
+    """Queue the experiments (replacing earlier ones of the same names) and run the queue."""
+    stale = [name for name, _ in runs if name in experiment_refs(root)]
     if stale:  # a name is an experiment's identity: the new run replaces the old
         subprocess.run(["dvc", "exp", "remove", *stale], cwd=root, check=True, env=dvc_environment())
     for name, arguments in runs:
@@ -88,13 +94,14 @@ def ablate(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: lis
             raise SeeppError(f"could not queue experiment {name}")
     command = ["dvc", "exp", "run", "--run-all", "--jobs", str(jobs)]
     echo("$ " + " ".join(command))
-    subprocess.call(command, cwd=root, env=dvc_environment())
+    subprocess.call(command, cwd=root, env=dvc_environment())  # failures: the experiments missing afterwards
+
+
+def save_runs(root: Path, names: list[str], echo) -> list[str]:
+    """Save each named experiment under RUNS_DIR; -> the names that have no finished experiment."""
     finished = experiment_refs(root)
-    failed = []
-    for name, _ in runs:
+    for name in names:
         if name in finished:
             save_run(root, finished[name], root / RUNS_DIR / name)
             echo(f"saved {RUNS_DIR / name}")
-        else:
-            failed.append(name)
-    return failed
+    return [name for name in names if name not in finished]
