@@ -2,7 +2,7 @@
 # Sets up the virtual environment (outside the clone, rebuilt when pyproject.toml
 # changes) and runs the project's two jobs:
 #   ./dev.sh repro [--profile NAME]   the DVC pipeline (default profile: params.yaml)
-#   ./dev.sh test                     the test suite, then the whole pipeline on the ci profile
+#   ./dev.sh test                     the test suite, the whole pipeline on the ci profile, then its gate
 #   ./dev.sh shell                    a shell inside the environment
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -31,7 +31,7 @@ export PATH="$VENV/bin:$PATH"
 
 case "${1:-}" in
     repro) shift; seepp repro "$@" ;;
-    test) shift; pytest -q "$@" && seepp repro --profile ci ;;
+    test) shift; pytest -q "$@" && seepp repro --profile ci && seepp check ;;
     shell) exec "${SHELL:-bash}" ;;
     *) echo "usage: ./dev.sh repro [--profile NAME] | test [PYTEST ARGS] | shell" >&2; exit 2 ;;
 esac

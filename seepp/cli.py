@@ -451,13 +451,16 @@ def check(update: bool = typer.Option(False, "--update", help="write the baselin
         typer.echo(f"{baseline}: {sum(map(len, written['metrics'].values()))} metrics at {written['commit'][:10]}")
         return
     moved, broken = run_check(Path.cwd(), baseline, floors)
-    table = Table(title=f"metrics against {baseline}" + ("" if moved else ": nothing moved"))
-    for header in ("file", "metric", "baseline", "now", "change"):
-        table.add_column(header)
-    for row in moved:
-        table.add_row(row["file"], row["key"], *("-" if row[k] is None else str(row[k])
-                                                 for k in ("old", "new", "change")))
-    Console().print(table)
+    if moved:
+        table = Table(title=f"metrics that moved against {baseline}")
+        for header in ("file", "metric", "baseline", "now", "change"):
+            table.add_column(header)
+        for row in moved:
+            table.add_row(row["file"], row["key"], *("-" if row[k] is None else str(row[k])
+                                                     for k in ("old", "new", "change")))
+        Console().print(table)
+    else:
+        typer.echo(f"no metric moved against {baseline}")
     for line in broken:
         typer.echo(line, err=True)
     if broken:
