@@ -69,3 +69,17 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     out = tmp_path_factory.mktemp("ocr")
     summary = train_ocr(frame_set(frames, train), OcrParams.from_params(ci_params), out, show_progress=False)
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
+
+
+@pytest.fixture
+def git(tmp_path):
+    """A git repository in tmp_path with a committer; -> run(*args) -> stdout."""
+    import subprocess
+
+    def run(*args):
+        return subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.strip()
+
+    run("init", "-q")
+    run("config", "user.email", "t@t")
+    run("config", "user.name", "t")
+    return run

@@ -27,13 +27,7 @@ def test_a_bad_model_is_one_line_and_exit_2():
         "error: unknown model nope; choose from svg_lp, csm, ecsm, ecsm_noplan"]
 
 
-def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path):
-    def git(*args):
-        return subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.strip()
-
-    git("init", "-q")
-    git("config", "user.email", "t@t")
-    git("config", "user.name", "t")
+def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):
     (tmp_path / "metrics").mkdir()
     (tmp_path / "reports" / "showcase").mkdir(parents=True)
     (tmp_path / "metrics" / "video.json").write_text('{"model": "csm"}')

@@ -63,13 +63,7 @@ def test_markdown_has_every_table():
     assert "*Each cell:" in text and "*The planner plans" in text
 
 
-def test_experiments_are_read_from_their_git_refs(tmp_path):
-    def git(*args):
-        return subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True, text=True).stdout.strip()
-
-    git("init", "-q")
-    git("config", "user.email", "t@t")
-    git("config", "user.name", "t")
+def test_experiments_are_read_from_their_git_refs(tmp_path, git):
     (tmp_path / "metrics").mkdir()
     (tmp_path / "metrics" / "video.json").write_text(json.dumps(NOPLAN))
     git("add", ".")
