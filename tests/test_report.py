@@ -129,7 +129,11 @@ def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(t
     other_profile = {**PARAMS, "data": {"n_videos": 24}}  # another profile's run: not comparable
     _run_folder(runs_dir / "ci-run", {**NOPLAN, "model": "csm"}, other_profile)
 
+    stale = tmp_path / "reports" / "gallery" / "removed-experiment" / "v00001.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"an experiment since removed")
     runs = write_report(tmp_path, tmp_path / "metrics" / "tables.md", tmp_path / "reports")
+    assert not stale.exists()
     assert [(r.name, r.source) for r in runs] == [("workspace", "workspace"), ("ecsm-unseen", "saved"),
                                                   ("svg_lp-random", "saved")]
     tables = (tmp_path / "metrics" / "tables.md").read_text()

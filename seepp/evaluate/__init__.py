@@ -14,3 +14,4 @@ KEYFRAME_FIGURE = "fig5_keyframe_accuracy.png"
 QUALITATIVE_FIGURE = "fig3_qualitative.png"
 SEEN_UNSEEN_FIGURE = "fig4_seen_unseen.png"
 GALLERY = "gallery.html"
+GALLERY_IMAGES = "gallery"  # beside the page: the showcase PNGs of runs that are only in git (gitignored)

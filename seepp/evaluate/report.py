@@ -10,15 +10,17 @@ from __future__ import annotations
 import html
 import json
 import os
+import shutil
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import yaml
 
-from seepp.evaluate import (GALLERY, KEYFRAME_FIGURE, QUALITATIVE_FIGURE, SEEN_UNSEEN_FIGURE, SHOWCASE_DIR,
-                            VIDEO_METRICS)
+from seepp.evaluate import (GALLERY, GALLERY_IMAGES, KEYFRAME_FIGURE, QUALITATIVE_FIGURE, SEEN_UNSEEN_FIGURE,
+                            SHOWCASE_DIR, VIDEO_METRICS)
 from seepp.evaluate.ablation import RUNS_DIR, experiment_refs
 from seepp.evaluate.showcase import INDEX, split_rows
 
@@ -60,6 +62,10 @@ class Run:
     def json(self, path: str) -> dict | None:
         data = self.read(path)
         return json.loads(data) if data else None
+
+    @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
+    def showcase(self) -> dict | None:
+        return self.json(f"{SHOWCASE_DIR}/{INDEX}")
 
 
 def _number(value, digits: int) -> str:
@@ -237,10 +243,6 @@ def keyframe_figure(runs: list[Run], path) -> None:
     plt.close(figure)
 
 
-def _showcase(run: Run) -> dict | None:
-    return run.json(f"{SHOWCASE_DIR}/{INDEX}")
-
-
 def _showcase_rows(run: Run, video_id: str) -> dict | None:
     png = run.read(f"{SHOWCASE_DIR}/{video_id}.png")
     return split_rows(png) if png else None
@@ -256,9 +258,9 @@ def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]]
     run that has evaluated, imagining it along its planner's plan (the paper's Figs. 3 and 4)."""
     from seepp.viz import labelled_rows
 
-    chosen = {run.key[:2]: run for run in _distinct(runs) if run.key[2] == "keyframe" and _showcase(run)}
+    chosen = {run.key[:2]: run for run in _distinct(runs) if run.key[2] == "keyframe" and run.showcase}
     shown = [chosen[key] for key in wanted if key in chosen]
-    videos = [v for v in _showcase(shown[0])["videos"] if v["test_of"] == test_of] if shown else []
+    videos = [v for v in shown[0].showcase["videos"] if v["test_of"] == test_of] if shown else []
     if not videos:
         labelled_rows([], [title, f"no evaluated run has a showcase video of the {test_of} split yet: "
                                   "`dvc repro evaluate`, `seepp ablate`"]).save(path)
@@ -266,7 +268,7 @@ def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]]
     video = videos[0]
     rows = [("ground truth", _showcase_rows(shown[0], video["video_id"])["truth"])]
     rows += [(_label(run), _showcase_rows(run, video["video_id"])["planner_plan"]) for run in shown]
-    plan = next((v["planner_plan"] for v in _showcase(shown[0])["videos"] if v["video_id"] == video["video_id"]),
+    plan = next((v["planner_plan"] for v in shown[0].showcase["videos"] if v["video_id"] == video["video_id"]),
                 None)
     lines = [f"{title}: \"{video['task']}\" ({video['video_id']}, a test video of the {test_of} split)",
              "planner's plan: " + (" / ".join(plan) if plan else "none"),
@@ -282,8 +284,8 @@ def gallery_html(runs: list[Run], page: Path) -> str:
     """A static page: each showcase task with its plan, the ground truth and every run's imagined
     keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
     git has its PNGs written beside the page (gallery/NAME/)."""
-    distinct = [run for run in _distinct(runs) if _showcase(run)]
-    videos = {v["video_id"]: v for run in distinct for v in _showcase(run)["videos"]}
+    distinct = [run for run in _distinct(runs) if run.showcase]
+    videos = {v["video_id"]: v for run in distinct for v in run.showcase["videos"]}
     parts = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8"><title>See-PP gallery</title>',
              "<style>body{font-family:sans-serif;margin:2em;max-width:90em}figure{display:inline-block;margin:.5em;"
              "vertical-align:top;width:22em}img{width:100%;image-rendering:pixelated}figcaption{font-size:.85em}"
@@ -300,14 +302,14 @@ def gallery_html(runs: list[Run], page: Path) -> str:
                      f"{video['test_of']} split)</small></h2><p>Ground-truth plan:</p><ol>"
                      + "".join(f"<li>{html.escape(step)}</li>" for step in video["truth_plan"]) + "</ol>")
         for run in distinct:
-            entry = next((v for v in _showcase(run)["videos"] if v["video_id"] == video_id), None)
+            entry = next((v for v in run.showcase["videos"] if v["video_id"] == video_id), None)
             if entry is None:
                 continue
             source = f"{SHOWCASE_DIR}/{video_id}.png"
             if run.folder is not None:
                 image = Path(os.path.relpath(run.folder / source, page.parent))
             else:
-                image = Path("gallery") / run.name / f"{video_id}.png"
+                image = Path(GALLERY_IMAGES) / run.name / f"{video_id}.png"
                 (page.parent / image).parent.mkdir(parents=True, exist_ok=True)
                 (page.parent / image).write_bytes(run.read(source))
             plan = entry["planner_plan"]
@@ -331,6 +333,7 @@ def write_report(root, out, figures_dir) -> list[Run]:
     Path(out).write_text(tables_markdown(runs, planners))
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(figures_dir / GALLERY_IMAGES, ignore_errors=True)  # images of experiments since removed
     keyframe_figure(runs, figures_dir / KEYFRAME_FIGURE)
     showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE)
     showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE)
