@@ -130,6 +130,32 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
 
 
+def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeypatch):
+    """A dense model that imagines the ground truth exactly: every frame's error is 0, and the OCR,
+    reading only the keyframes among the dense frames, finds each planned letter and color."""
+    from types import SimpleNamespace
+
+    import seepp.evaluate.evaluate as evaluation
+
+    test = tiny_ocr["train"][:2]  # videos the tiny OCR reads well: this checks which frames it is shown
+    truth = read_sequences(tiny_ocr["frames"], test, "dense").frames.permute(0, 1, 3, 4, 2).numpy()
+    by_task = {video["task"]: frames for video, frames in zip(test, truth)}
+    monkeypatch.setattr(evaluation, "imagine",
+                        lambda predictor, first, task, plan, n, seed: np.stack([by_task[task]] * n))
+    steps = (truth.shape[1] - 1) // 4
+    oracle = SimpleNamespace(mode="dense", steps_per_action=steps, needs_plan=True)
+    metrics, curve, samples = evaluate_model(oracle, tiny_ocr["reader"], TruthPlanner(test), test,
+                                             tiny_ocr["frames"], n_samples=1, seed=0, lpips=None)
+    image = metrics["image_vs_truth"]
+    assert steps > 1 and [row["frame"] for row in image["per_frame"]] == list(range(1, 4 * steps + 1))
+    assert image["mean_over_samples"]["mse"] == 0 and image["mean_over_samples"]["cvvdp_jod"] == pytest.approx(10)
+    assert metrics["mode"] == "dense" and [row["keyframe"] for row in curve] == [1, 2, 3, 4]
+    assert metrics["ocr_vs_plan"]["all_keyframes"] == {"slots": 2 * 10, "letter": 100.0, "color": 100.0,
+                                                       "both": 100.0}
+    assert metrics["final_frame_letter"]["accuracy"] == 100.0
+    assert samples[0]["imagined"].shape == (4 * steps + 1, 64, 64, 3)
+
+
 def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
     from seepp.evaluate.showcase import showcase_videos, split_rows, write_showcase
     from seepp.video.imagine import imagine
