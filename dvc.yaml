@@ -169,6 +169,7 @@ stages:
       - stages/report.py
       - seepp/evaluate/report.py
       - seepp/evaluate/showcase.py
+      - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json
     outs:

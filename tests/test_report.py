@@ -6,6 +6,8 @@ import re
 import subprocess
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import yaml
 from PIL import Image
 
@@ -129,6 +131,10 @@ def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(t
     other_profile = {**PARAMS, "data": {"n_videos": 24}}  # another profile's run: not comparable
     _run_folder(runs_dir / "ci-run", {**NOPLAN, "model": "csm"}, other_profile)
 
+    manifests = tmp_path / "data" / "manifests"  # v00001: a random-split test video; v00002: an unseen-split one
+    manifests.mkdir(parents=True)
+    pq.write_table(pa.table({"video_id": ["v00001", "v00002"], "split_random": ["test", "train"],
+                             "split_unseen": ["train", "test"]}), manifests / "videos.parquet")
     stale = tmp_path / "reports" / "gallery" / "removed-experiment" / "v00001.png"
     stale.parent.mkdir(parents=True)
     stale.write_bytes(b"an experiment since removed")
@@ -143,12 +149,15 @@ def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(t
     assert len(sources) == 2 * 3  # two showcase tasks, three runs
     assert all((page.parent / source).is_file() for source in sources)
     assert "runs/svg_lp-random/reports/showcase/v00002.png" in sources and "showcase/v00001.png" in sources
+    # the random-split runs on v00002 and ecsm-unseen on v00001, each in the image's alt text and its caption
+    assert page.read_text().count("; trained on this video)") == 3 * 2
     for figure in ("fig3_qualitative.png", "fig4_seen_unseen.png", "fig5_keyframe_accuracy.png"):
         with Image.open(tmp_path / "reports" / figure) as image:
             assert image.size[0] > 500
     labels = [[label for label, _ in rows] for rows, _ in drawn]
     assert labels == [["ground truth", "See-PP (ECSM) (random split)", "SVG-LP (random split)"],  # Fig. 3
-                      ["ground truth", "See-PP (ECSM) (unseen split)", "See-PP (ECSM) (random split)"]]  # Fig. 4
+                      ["ground truth", "See-PP (ECSM) (unseen split)",
+                       "See-PP (ECSM) (random split; trained on this video)"]]  # Fig. 4
     assert "v00001" in drawn[0][1][0] and "v00002" in drawn[1][1][0]  # each figure on its split's test video
 
 

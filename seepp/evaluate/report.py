@@ -19,6 +19,9 @@ from pathlib import Path
 
 import yaml
 
+from seepp.config import MANIFEST_DIR, SPLITS
+from seepp.data.manifest import VIDEOS_FILE, read_videos
+from seepp.data.splits import train_test
 from seepp.evaluate import (GALLERY, GALLERY_IMAGES, KEYFRAME_FIGURE, QUALITATIVE_FIGURE, SEEN_UNSEEN_FIGURE,
                             SHOWCASE_DIR, VIDEO_METRICS)
 from seepp.evaluate.ablation import RUNS_DIR, experiment_refs
@@ -248,12 +251,26 @@ def _showcase_rows(run: Run, video_id: str) -> dict | None:
     return split_rows(png) if png else None
 
 
-def _label(run: Run) -> str:
+def training_videos(root) -> dict[str, frozenset[str]]:
+    """Split -> the ids of its training videos, from the manifest ({} where it is absent)."""
+    path = Path(root) / MANIFEST_DIR / VIDEOS_FILE
+    if not path.is_file():
+        return {}
+    videos = read_videos(path.parent).select(["video_id", *(f"split_{split}" for split in SPLITS)]).to_pylist()
+    return {split: frozenset(ids["video_id"] for ids in train_test(videos, split)[0]) for split in SPLITS}
+
+
+def _label(run: Run, video_id: str = "", trained: dict[str, frozenset[str]] | None = None) -> str:
+    """The run's model, split and mode; and whether the video shown is one it trained on (a showcase video of
+    one split is often a training video of the other: the random split trains on most unseen-split tests)."""
     model, split, mode = run.key
-    return f"{NAMES.get(model, model)} ({split} split" + ("" if mode == "keyframe" else f", {mode}") + ")"
+    seen = video_id in (trained or {}).get(split, ())
+    return (f"{NAMES.get(model, model)} ({split} split" + ("" if mode == "keyframe" else f", {mode}")
+            + ("; trained on this video" if seen else "") + ")")
 
 
-def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]], title: str, path) -> None:
+def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]], title: str, path,
+                    trained: dict[str, frozenset[str]] | None = None) -> None:
     """The first showcase video from `test_of`'s test set: its ground truth, then each wanted (model, split)
     run that has evaluated, imagining it along its planner's plan (the paper's Figs. 3 and 4)."""
     from seepp.viz import labelled_rows
@@ -267,7 +284,8 @@ def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]]
         return
     video = videos[0]
     rows = [("ground truth", _showcase_rows(shown[0], video["video_id"])["truth"])]
-    rows += [(_label(run), _showcase_rows(run, video["video_id"])["planner_plan"]) for run in shown]
+    rows += [(_label(run, video["video_id"], trained), _showcase_rows(run, video["video_id"])["planner_plan"])
+             for run in shown]
     plan = next((v["planner_plan"] for v in shown[0].showcase["videos"] if v["video_id"] == video["video_id"]),
                 None)
     lines = [f"{title}: \"{video['task']}\" ({video['video_id']}, a test video of the {test_of} split)",
@@ -280,7 +298,7 @@ QUALITATIVE = [("ecsm", "random"), ("ecsm_noplan", "random"), ("csm", "random"),
 SEEN_UNSEEN = [("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
 
 
-def gallery_html(runs: list[Run], page: Path) -> str:
+def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]] | None = None) -> str:
     """A static page: each showcase task with its plan, the ground truth and every run's imagined
     keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
     git has its PNGs written beside the page (gallery/NAME/)."""
@@ -315,8 +333,9 @@ def gallery_html(runs: list[Run], page: Path) -> str:
             plan = entry["planner_plan"]
             caption = "planner's plan: " + ("<ol>" + "".join(f"<li>{html.escape(s)}</li>" for s in plan) + "</ol>"
                                             if plan else "none")
-            parts.append(f'<figure><img src="{image.as_posix()}" alt="{html.escape(_label(run))}">'
-                         f"<figcaption><b>{html.escape(_label(run))}</b>, run {html.escape(run.name)}<br>"
+            label = html.escape(_label(run, video_id, trained))
+            parts.append(f'<figure><img src="{image.as_posix()}" alt="{label}">'
+                         f"<figcaption><b>{label}</b>, run {html.escape(run.name)}<br>"
                          f"{caption}</figcaption></figure>")
         parts.append("</section>")
     parts.append("</body></html>")
@@ -335,7 +354,9 @@ def write_report(root, out, figures_dir) -> list[Run]:
     figures_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(figures_dir / GALLERY_IMAGES, ignore_errors=True)  # images of experiments since removed
     keyframe_figure(runs, figures_dir / KEYFRAME_FIGURE)
-    showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE)
-    showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE)
-    (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY))
+    trained = training_videos(root)
+    showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE, trained)
+    showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE,
+                    trained)
+    (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY, trained))
     return runs
