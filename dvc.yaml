@@ -109,6 +109,9 @@ stages:
       - seepp/video
       - seepp/language/encoders.py
       - seepp/language/grammar.py
+      - seepp/language/glyph_clip.py  # ecsm_copy's shape prior renders its fonts
+      - seepp/ocr/geometry.py  # ecsm_copy's supervision: the simulator's state through the camera
+      - seepp/sim/world.py
       - seepp/data/frames.py
       - seepp/data/manifest.py
       - seepp/data/splits.py
@@ -136,6 +139,7 @@ stages:
       - stages/evaluate.py
       - seepp/evaluate
       - seepp/video
+      - seepp/ocr/geometry.py
       - seepp/ocr/model.py
       - seepp/language/planner.py
       - seepp/language/grammar.py

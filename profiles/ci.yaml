@@ -31,6 +31,9 @@ video:
   batch_size: 8
   epochs: 4
   checkpoint_every: 5
+  copy:
+    width: 8
+    epochs: 6
 evaluate:
   samples: 2
   showcase: 1

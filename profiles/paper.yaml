@@ -33,3 +33,6 @@ video:
   batch_size: 100
   epochs: 300
   checkpoint_every: 500
+  copy:
+    width: 32
+    epochs: 60

@@ -79,8 +79,8 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
     from seepp.video import MODELS
     from seepp.video.conditioning import Conditioner
     from seepp.video.data import read_sequences, to_float
-    from seepp.video.model import VideoModel, parameter_count
-    from seepp.video.train import StepVectors, VideoParams
+    from seepp.video.model import build_model, parameter_count
+    from seepp.video.train import CopySupervision, StepVectors, VideoParams
 
     train, _ = train_test(read_videos(manifest_dir).to_pylist(), "random")
     base = VideoParams.from_params({**params, "model": "svg_lp"})
@@ -96,10 +96,13 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
                          "seconds": "", "frames_per_s": "", "peak_mib": ""})
             continue
         video = VideoParams.from_params({**params, "model": kind})
-        model = VideoModel(video.model_config(conditioner)).to(where).train()
+        model = build_model(video.model_config(conditioner)).to(where).train()
         optimizer = torch.optim.Adam(model.parameters(), lr=video.learning_rate)
         videos = torch.arange(len(data))
         frames = to_float(data.frames[videos]).to(where)
+        extra = {}
+        if kind == "ecsm_copy":  # the step as training takes it: letters pasted, the simulator's geometry
+            frames, extra = CopySupervision(video, data, conditioner)(frames, videos, 0)
         vectors = StepVectors(conditioner, data)(videos)
         vectors = None if vectors is None else vectors.to(where)
         if where.type == "cuda":
@@ -107,7 +110,7 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
         for step in range(steps + 1):
             if step == 1:  # the first step warms up
                 start = time.perf_counter()
-            out = model(frames, vectors)
+            out = model(frames, vectors, **extra)
             optimizer.zero_grad()
             out["loss"].backward()
             optimizer.step()

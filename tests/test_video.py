@@ -18,8 +18,8 @@ from seepp.video import MODELS
 from seepp.video.conditioning import Conditioner, constituent_phrases
 from seepp.video.data import read_sequences, to_float
 from seepp.video.imagine import VideoPredictor, imagine
-from seepp.video.model import VideoModel
-from seepp.video.train import StepVectors, VideoParams, train_video
+from seepp.video.model import VideoModel, build_model
+from seepp.video.train import CopySupervision, StepVectors, VideoParams, train_video
 
 from .conftest import REPO
 
@@ -72,18 +72,22 @@ def test_each_model_overfits_one_batch(ci_video, kind):
     torch.manual_seed(0)
     conditioner = conditioner_for(kind, ci_video["train"])
     params = tiny(ci_video["params"], kind)
-    model = VideoModel(params.model_config(conditioner))
+    model = build_model(params.model_config(conditioner))
     data = ci_video["data"]
     videos = torch.arange(4)
     frames, vectors = to_float(data.frames[videos]), StepVectors(conditioner, data)(videos)
+    extra = {}
+    if kind == "ecsm_copy":
+        frames, extra = CopySupervision(params, data, conditioner)(frames, videos, 0)
     optimizer = torch.optim.Adam(model.parameters(), lr=2e-3)
     losses = []
     for _ in range(60):
-        out = model(frames, vectors)
+        out = model(frames, vectors, **extra)
         optimizer.zero_grad()
         out["loss"].backward()
         optimizer.step()
-        losses.append(out["mse"].item())
+        # ecsm_copy's pixels start right (a copy along the simulator's geometry): what it learns first is where to look
+        losses.append(out["loss" if kind == "ecsm_copy" else "mse"].item())
     assert losses[-1] < 0.3 * losses[0]
 
 

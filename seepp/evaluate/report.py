@@ -42,8 +42,8 @@ PAPER_TABLE_II = {
     "csm": {"color": 22.737, "letter": 3.017, "both": 1.078},
     "svg_lp": {"color": None, "letter": 0.754, "both": None},
 }
-NAMES = {"ecsm": "See-PP (ECSM)", "ecsm_noplan": "See-PP w/o planning", "csm": "Planning w/ CSM",
-         "svg_lp": "SVG-LP"}
+NAMES = {"ecsm_copy": "See-PP copy (ECSM + copy head)", "ecsm": "See-PP (ECSM)",
+         "ecsm_noplan": "See-PP w/o planning", "csm": "Planning w/ CSM", "svg_lp": "SVG-LP"}
 PAPER_SPLIT = "random"  # the paper's tables are on its random split
 
 
@@ -294,8 +294,9 @@ def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]]
     labelled_rows(rows, lines).save(path)
 
 
-QUALITATIVE = [("ecsm", "random"), ("ecsm_noplan", "random"), ("csm", "random"), ("svg_lp", "random")]
-SEEN_UNSEEN = [("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
+QUALITATIVE = [("ecsm_copy", "random"), ("ecsm", "random"), ("ecsm_noplan", "random"), ("csm", "random"),
+               ("svg_lp", "random")]
+SEEN_UNSEEN = [("ecsm_copy", "unseen"), ("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
 
 
 def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]] | None = None) -> str:

@@ -1,4 +1,4 @@
-"""Language-conditioned video prediction: the paper's four models on SVG-LP's backbone.
+"""Language-conditioned video prediction: the paper's four models on SVG-LP's backbone, and ecsm_copy.
 
 The registry of `model` values lives here (torch-free, so params can be checked cheaply):
 what conditions each model's predictor. New models are new entries.
@@ -18,5 +18,7 @@ MODELS = {
     "csm": ("onehot", "instruction"),  # CSM's concept dictionary
     "ecsm": ("text_encoder", "instruction"),  # See-PP: frozen text embeddings, soft gates
     "ecsm_noplan": ("text_encoder", "task"),  # ECSM given the task text at every step
+    "ecsm_copy": ("text_encoder", "instruction"),  # beyond the paper: finds the letter, moves its pixels
 }
+KEYFRAME_ONLY = ("ecsm_copy",)  # a keyframe step is one rigid move of one letter; dense frames show the arm
 MODES = ("keyframe", "dense")

@@ -13,7 +13,7 @@ import torch
 
 from seepp.errors import SeeppError
 from seepp.language.encoders import OneHotEncoder, TextEncoder, load_encoder, training_concepts
-from seepp.language.grammar import BOARD, SLOTS, VERB, CSMLabel
+from seepp.language.grammar import BOARD, COLORS, LETTERS, SLOTS, VERB, CSMLabel, Obj
 from seepp.video import MODELS
 from seepp.video.concepts import ROLES
 
@@ -78,9 +78,15 @@ class Conditioner:
         """Per step, the text of each role."""
         if self.told == "task":
             return [(task,) * len(ROLES) for _ in labels]
-        if self.source == "onehot":
+        if isinstance(self.encoder, OneHotEncoder):  # a dictionary of concepts, not of phrases
             return [(label.verb, label.object, label.relation, label.reference) for label in labels]
         return [constituent_phrases(label) for label in labels]
+
+    def object_vectors(self) -> torch.Tensor:
+        """[26 * 6, dim]: each object's vector as the object role carries it, letter-major
+        (ecsm_copy's finder is taught where every letter of a frame is, not only the moved one)."""
+        labels = [CSMLabel(VERB, Obj(color, letter).concept, "left_of", BOARD) for letter in LETTERS for color in COLORS]
+        return self.vectors(self.texts("", labels))[:, 1]
 
     def vectors(self, rows: list[tuple[str, ...]]) -> torch.Tensor | None:
         """[steps, roles, dim] for the rows `texts` made; None for a model without language."""

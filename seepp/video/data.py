@@ -25,9 +25,16 @@ class Sequences:
     frames: torch.Tensor  # [N, T, 3, 64, 64] uint8
     tasks: list[str]
     labels: list[list[CSMLabel]]  # [N][T-1]: the action that leads to frame t+1
+    videos: list[dict]  # their manifest rows
 
     def __len__(self) -> int:
         return len(self.video_ids)
+
+    def scene_state(self):
+        """The simulator's geometry of every keyframe (ecsm_copy's extra supervision)."""
+        from seepp.video.scene_state import scene_state
+
+        return scene_state(self.videos, self.frames.shape[-1])
 
 
 def step_labels(video: dict, action_index: list[int]) -> list[CSMLabel]:
@@ -58,7 +65,8 @@ def read_sequences(frames: pa.Table, videos: list[dict], mode: str) -> Sequences
     pixels = decode_frames([rows["image_png"][i] for i in order])
     length = lengths.pop()
     frames_tensor = torch.from_numpy(pixels).view(len(videos), length, *pixels.shape[1:]).permute(0, 1, 4, 2, 3)
-    return Sequences([v["video_id"] for v in videos], frames_tensor.contiguous(), [v["task"] for v in videos], labels)
+    return Sequences([v["video_id"] for v in videos], frames_tensor.contiguous(), [v["task"] for v in videos], labels,
+                     videos)
 
 
 def to_float(frames: torch.Tensor) -> torch.Tensor:

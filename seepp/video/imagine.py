@@ -12,11 +12,11 @@ import torch
 
 from seepp import training
 from seepp.errors import SeeppError
-from seepp.language.grammar import WORD_LENGTH, Action
+from seepp.language.grammar import WORD_LENGTH, Action, CSMLabel
 from seepp.video import CHECKPOINT, MODELS, VIDEO_DIR
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import to_float, to_uint8
-from seepp.video.model import VideoConfig, VideoModel
+from seepp.video.model import VideoConfig, build_model
 
 
 class VideoPredictor:
@@ -31,7 +31,7 @@ class VideoPredictor:
         self.conditioner = Conditioner.from_spec(state["conditioner"])
         self.mode, self.steps_per_action = state["mode"], state["steps_per_action"]
         self.device = training.device()
-        self.model = VideoModel(self.config)
+        self.model = build_model(self.config)
         self.model.load_state_dict(state["state_dict"])
         self.model.to(self.device).eval()
 
@@ -42,6 +42,19 @@ class VideoPredictor:
     @property
     def needs_plan(self) -> bool:
         return MODELS[self.kind][1] == "instruction"
+
+
+def rollout(model: torch.nn.Module, first: torch.Tensor, vectors: torch.Tensor | None,
+            labels: list[list[CSMLabel | None]], generator: torch.Generator) -> torch.Tensor:
+    """first [B, 3, 64, 64] -> [B, steps + 1, 3, 64, 64] along each video's step labels;
+    ecsm_copy's finders are also told which letter and color each step names."""
+    steps = len(labels[0])
+    if model.config.kind != "ecsm_copy":
+        return model.generate(first, vectors, steps, generator)
+    from seepp.video.scene_state import glyph_ids
+
+    glyphs = torch.stack([glyph_ids(video) for video in labels]).to(first.device)
+    return model.generate(first, vectors, steps, generator, glyphs=glyphs)
 
 
 def imagine(predictor: VideoPredictor, initial_frame: np.ndarray, task: str, plan: list[Action] | None,
@@ -66,5 +79,5 @@ def imagine(predictor: VideoPredictor, initial_frame: np.ndarray, task: str, pla
     if vectors is not None:
         vectors = vectors[None].expand(n_samples, -1, -1, -1).to(device)
     generator = torch.Generator(device=device).manual_seed(seed)
-    frames = predictor.model.generate(first, vectors, len(labels), generator)
+    frames = rollout(predictor.model, first, vectors, [labels] * n_samples, generator)
     return to_uint8(frames)

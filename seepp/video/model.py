@@ -36,6 +36,7 @@ class VideoConfig:
     n_slots: int = 0
     slot_dim: int = 0
     concept_dim: int = 0
+    locate_weight: float = 0.0  # ecsm_copy: its finders' losses beside the pixel loss
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -98,6 +99,15 @@ class VideoModel(nn.Module):
             frames.append(self.decoder(self.predictor(torch.cat([conditioned, z], 1)), skips))
             h, _ = self.encoder(frames[-1])
         return torch.stack(frames, 1)
+
+
+def build_model(config: VideoConfig) -> nn.Module:
+    """The model a config describes: ecsm_copy's own, or SVG-LP's backbone for the paper's four."""
+    if config.kind == "ecsm_copy":
+        from seepp.video.copy_model import CopyModel
+
+        return CopyModel(config)
+    return VideoModel(config)
 
 
 def parameter_count(model: nn.Module) -> int:

@@ -23,7 +23,7 @@ import shutil
 import tempfile
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -32,12 +32,36 @@ import torch.distributed as dist
 from seepp import training
 from seepp.config import require, section
 from seepp.errors import SeeppError
-from seepp.video import CHECKPOINT, MODELS, MODES, RESUME_DIR
+from seepp.video import CHECKPOINT, KEYFRAME_ONLY, MODELS, MODES, RESUME_DIR
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import Sequences, to_float, to_uint8
-from seepp.video.model import VideoConfig, VideoModel, parameter_count
+from seepp.video.imagine import rollout
+from seepp.video.model import VideoConfig, build_model, parameter_count
 
 RESUME_FILE = "last.pt"
+
+
+@dataclass(frozen=True)
+class CopyParams:
+    """ecsm_copy's own options (params.yaml `video.copy`); the paper's four ignore them."""
+
+    width: int  # the trunk's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
+    epochs: int  # ecsm_copy's epochs, in place of video.epochs (its step costs more, and it needs fewer)
+    pasted_letters: int  # font-rendered letters pasted on the table of each training video: the shape prior
+    locate_weight: float  # its finders' losses (where each letter, slot and relation is) beside the pixel loss
+
+    @classmethod
+    def from_params(cls, video: dict) -> CopyParams:
+        values = section(video, "copy")
+        unknown = sorted(set(values) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise SeeppError(f"params: unknown video.copy keys {unknown}; known: {', '.join(cls.__dataclass_fields__)}")
+        ints = {name: require(values, name, int, "video.copy") for name in ("width", "epochs", "pasted_letters")}
+        weight = require(values, "locate_weight", float, "video.copy")
+        if ints["width"] < 1 or ints["epochs"] < 1 or ints["pasted_letters"] < 0 or weight < 0:
+            raise SeeppError("params: video.copy width and epochs must be positive, pasted_letters and "
+                             "locate_weight >= 0")
+        return cls(**ints, locate_weight=weight)
 
 
 @dataclass(frozen=True)
@@ -60,6 +84,11 @@ class VideoParams:
     batch_size: int  # the global batch, over all processes
     epochs: int
     checkpoint_every: int  # steps
+    copy: CopyParams
+
+    @property
+    def run_epochs(self) -> int:
+        return self.copy.epochs if self.model == "ecsm_copy" else self.epochs
 
     @classmethod
     def from_params(cls, params: dict) -> VideoParams:
@@ -78,16 +107,21 @@ class VideoParams:
         floats = {name: require(video, name, float, "video") for name in ("beta", "learning_rate", "beta1")}
         if floats["learning_rate"] <= 0 or floats["beta"] < 0 or not 0 <= floats["beta1"] < 1:
             raise SeeppError("params: video.learning_rate must be positive, beta >= 0, 0 <= beta1 < 1")
-        return cls(model=model, seed=require(params, "seed", int, "top level"), mode=mode, **ints, **floats)
+        if model in KEYFRAME_ONLY and mode != "keyframe":
+            raise SeeppError(f"params: {model} imagines keyframes only (video.mode: keyframe), got {mode!r}")
+        return cls(model=model, seed=require(params, "seed", int, "top level"), mode=mode, **ints, **floats,
+                   copy=CopyParams.from_params(video))
 
     def model_config(self, conditioner: Conditioner) -> VideoConfig:
         language = conditioner.dim > 0
+        copy = self.model == "ecsm_copy"
         return VideoConfig(
             kind=self.model, g_dim=self.g_dim, z_dim=self.z_dim, rnn_size=self.rnn_size,
-            predictor_layers=self.predictor_layers, prior_layers=self.prior_layers, nf=self.nf, beta=self.beta,
-            vector_dim=conditioner.dim,
+            predictor_layers=self.predictor_layers, prior_layers=self.prior_layers,
+            nf=self.copy.width if copy else self.nf, beta=self.beta, vector_dim=conditioner.dim,
             n_slots=(conditioner.dim if self.model == "csm" else self.n_slots) if language else 0,
-            slot_dim=self.slot_dim if language else 0, concept_dim=self.concept_dim if language else 0)
+            slot_dim=self.slot_dim if language else 0, concept_dim=self.concept_dim if language else 0,
+            locate_weight=self.copy.locate_weight if copy else 0.0)
 
 
 class StepVectors:
@@ -144,7 +178,7 @@ def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
     return torch.randperm(n, generator=torch.Generator().manual_seed(seed * 100_003 + epoch))
 
 
-def sample_gif(model: VideoModel, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
+def sample_gif(model: torch.nn.Module, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
                n_videos: int = 2) -> None:
     """The first videos of `data` side by side: each one's ground truth, then a prior sample of it."""
     from seepp.viz import side_by_side_gif
@@ -154,8 +188,8 @@ def sample_gif(model: VideoModel, data: Sequences, vectors: StepVectors, path: P
     step_vectors = vectors(picked)
     was_training = model.training
     model.eval()
-    imagined = model.generate(truth[:, 0], None if step_vectors is None else step_vectors.to(device),
-                              truth.shape[1] - 1, torch.Generator(device=device).manual_seed(seed))
+    imagined = rollout(model, truth[:, 0], None if step_vectors is None else step_vectors.to(device),
+                       [data.labels[i] for i in picked.tolist()], torch.Generator(device=device).manual_seed(seed))
     model.train(was_training)
     videos = [to_uint8(x) for pair in zip(truth, imagined) for x in pair]
     labels = [f"{name} {data.video_ids[i]}" for i in picked.tolist() for name in ("truth", "sample")]
@@ -173,11 +207,12 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
             raise SeeppError(f"video.batch_size {params.batch_size} must divide among {world} processes")
         batch_size = min(params.batch_size, len(data) - len(data) % world)
         steps_per_epoch = len(data) // batch_size
-        total = steps_per_epoch * params.epochs
+        total = steps_per_epoch * params.run_epochs
         torch.manual_seed(params.seed)
         vectors = StepVectors(conditioner, data)
         config = params.model_config(conditioner)
-        model = VideoModel(config).to(device)
+        model = build_model(config).to(device)
+        supervise = CopySupervision(params, data, conditioner) if params.model == "ecsm_copy" else None
         optimizer = torch.optim.Adam(model.parameters(), lr=params.learning_rate, betas=(params.beta1, 0.999))
         noise = torch.Generator(device=device).manual_seed(params.seed * 1000 + rank)
         resume = Path(resume_dir) / run_key(params, conditioner, data) / RESUME_FILE
@@ -201,7 +236,10 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
                 mine = batch[rank::world]
                 frames = to_float(data.frames[mine]).to(device)
                 step_vectors = vectors(mine)
-                out = trained(frames, None if step_vectors is None else step_vectors.to(device), noise)
+                extra = {}
+                if supervise is not None:
+                    frames, extra = supervise(frames, mine, step)
+                out = trained(frames, None if step_vectors is None else step_vectors.to(device), noise, **extra)
                 optimizer.zero_grad()
                 out["loss"].backward()
                 optimizer.step()
@@ -233,13 +271,35 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         shutil.rmtree(resume.parent, ignore_errors=True)
         tail = history[-max(1, len(history) // 10):]
         return {"model": params.model, "mode": params.mode, "train_videos": len(data), "processes": world,
-                "steps": total, "resumed_from": resumed_from, "epochs": params.epochs, "global_batch": batch_size,
+                "steps": total, "resumed_from": resumed_from, "epochs": params.run_epochs, "global_batch": batch_size,
                 "parameters": parameter_count(model),
                 "final_loss": round(sum(h[1] for h in tail) / len(tail), 6),
                 "final_mse": round(sum(h[2] for h in tail) / len(tail), 6),
                 "final_kl": round(sum(h[3] for h in tail) / len(tail), 4),
                 "frames_per_second": round(frames_seen * world / seconds, 1) if seconds > 0 else None,
                 "history": history}
+
+
+class CopySupervision:
+    """ecsm_copy's extra inputs at each training step: the simulator's geometry of the batch's
+    keyframes, with font-rendered letters pasted on the table (drawn from the seed and the
+    step alone, so a resumed run pastes the same ones), and every object's phrase vector."""
+
+    def __init__(self, params: VideoParams, data: Sequences, conditioner: Conditioner):
+        from seepp.video.glyph_prior import GlyphPaster
+
+        self.seed, self.pasted = params.seed, params.copy.pasted_letters
+        self.state = data.scene_state()
+        self.object_vectors = conditioner.object_vectors()
+        self.paster = GlyphPaster(data.frames.shape[-1]) if self.pasted else None
+
+    def __call__(self, frames: torch.Tensor, videos: torch.Tensor, step: int) -> tuple[torch.Tensor, dict]:
+        state = self.state[videos]
+        if self.paster is not None:
+            generator = torch.Generator().manual_seed(self.seed * 1_000_003 + step)
+            pasted, objects = self.paster.paste(frames.cpu(), state.objects, state.slots, self.pasted, generator)
+            frames, state = pasted.to(frames.device), replace(state, objects=objects)
+        return frames, {"state": state, "object_vectors": self.object_vectors}
 
 
 def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, world: int) -> None:

@@ -1,0 +1,406 @@
+"""ecsm_copy: find the letter the instruction names, move its pixels where it says, let a decoder
+fill the rest.
+
+Every keyframe transition in this world is one rigid move of one letter: it leaves the
+table and reappears upright in a board slot. So, from the previous frame o_{t-1} and the
+instruction's constituents (ECSM's frozen phrase embeddings: verb, object, relation,
+reference), one step is:
+
+1. **See.** A small U-Net over o_{t-1} (with coordinate channels) gives a 32x32 feature
+   map F. Per cell, heads say whether a letter is centred there (and its sub-cell offset)
+   and where each of the 4 board slots is. The letters found (objectness peaks) are read
+   by a glyph reader on 16x16 crops: letter, color, and the angle the letter lies at (a
+   distribution over 36 bins, so a letter that looks the same turned by half a turn can
+   say both).
+2. **Where to pick.** The object phrase ("the purple F") scores every letter found:
+       objectness + <W e_object, F> + log p(letter F) + log p(color purple)
+   (e_object its text embedding). The reader's terms are the visual prior: it also learns
+   from font-rendered letters pasted into the training frames (`glyph_prior.py`), so it
+   knows letters no training scene shows. The best one is where the letter is, and the
+   reader's angle says how it lies.
+3. **Where to place.** The relation phrase picks one of 6 relations (a slot, or left/right
+   of); for "left of the green R" the reference phrase scores the 4 located slots the same
+   way and the target is the slot beside the best one.
+4. **Copy.** The letter's pixels (a mask grown from its middle through pixels unlike the
+   table, corrected by a small net) move to the
+   target with a spatial transformer (`grid_sample`), turned so they read along the board's
+   axis; the hole they leave is filled with the table's color around it.
+5. **Fill.** A residual decoder, given the composite, the masks and z, paints what a copy
+   cannot (the vacated patch's shading, the letter's new shadow). z has SVG-LP's learned
+   prior, conditioned on the concept slots (ECSM's `ConceptSlots`) of the step's phrases.
+
+Training is teacher-forced twice over: each step starts from the true previous frame, and
+the copy is made with the simulator's geometry (`scene_state.py`: where the letter is, its
+angle, its slot), so the mask and the decoder learn from clean copies; the finders learn
+from the same geometry through their own losses (where every letter of every keyframe is,
+its letter, color and angle; where the slots are; which relation the phrase names).
+Imagining uses only the frame and the instruction: the finders' answers drive the copy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from seepp.language.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.video.concepts import ConceptSlots
+from seepp.video.lstm import kl_divergence
+from seepp.video.scene_state import RELATIONS, SceneState
+
+CELL = 2  # pixels per feature-map cell (64 px frames, 32x32 cells)
+DISC = 8.0  # pixels: a disc this wide around a letter's centre holds all of it (a W at any angle)
+INK_DISTANCE, INK_SOFTNESS = 0.15, 0.03  # RGB distance (0..1 per channel) from the table's color that is a letter
+SEED, GROW = 4.0, 6  # a letter's mask grows from a disc this wide at its middle, this many pixels out
+CROP = 16  # pixels: the glyph reader's view (a board letter is about 9 px tall)
+PROPOSALS = 8  # letters found per frame (6 in a scene)
+READ_SHARE = 0.5  # of the letters in a training batch, those the reader is taught on
+ANGLE_BINS = 36  # the reader's angles, 10 degrees apart: a distribution, so an N (the same turned by
+# 180 degrees) can say both
+_READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
+
+
+def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
+    # BatchNorm: without it the glyph reader sat at chance for its first hundreds of steps
+    return nn.Sequential(nn.Conv2d(c_in, c_out, 4 if stride == 2 else 3, stride, 1, bias=False), nn.BatchNorm2d(c_out),
+                         nn.LeakyReLU(0.2, inplace=True))
+
+
+def coordinates(batch: int, size: int, device) -> torch.Tensor:
+    """[batch, 2, size, size]: row and column, -1..1."""
+    axis = torch.linspace(-1, 1, size, device=device)
+    return torch.stack(torch.meshgrid(axis, axis, indexing="ij"))[None].expand(batch, -1, -1, -1)
+
+
+class Trunk(nn.Module):
+    """[B, 3, 64, 64] -> [B, 2w, 32, 32]: a U-Net down to 8x8, so every cell sees the whole board."""
+
+    def __init__(self, w: int):
+        super().__init__()
+        self.stem = nn.Sequential(_conv(5, w), _conv(w, w))
+        self.down1 = nn.Sequential(_conv(w, 2 * w, 2), _conv(2 * w, 2 * w))  # 32
+        self.down2 = nn.Sequential(_conv(2 * w, 4 * w, 2), _conv(4 * w, 4 * w))  # 16
+        self.down3 = nn.Sequential(_conv(4 * w, 4 * w, 2), _conv(4 * w, 4 * w))  # 8
+        self.up2 = _conv(8 * w, 4 * w)
+        self.up1 = _conv(6 * w, 2 * w)
+        self.out_dim = 2 * w
+
+    def forward(self, frame: torch.Tensor) -> torch.Tensor:
+        x = self.stem(torch.cat([frame - 0.5, coordinates(frame.shape[0], frame.shape[-1], frame.device)], 1))
+        d1 = self.down1(x)
+        d2 = self.down2(d1)
+        d3 = self.down3(d2)
+        u2 = self.up2(torch.cat([F.interpolate(d3, scale_factor=2.0), d2], 1))
+        return self.up1(torch.cat([F.interpolate(u2, scale_factor=2.0), d1], 1))
+
+
+class Reader(nn.Module):
+    """[Q, 3, 16, 16] crops -> letter, color and angle-bin log-probabilities."""
+
+    def __init__(self, w: int):
+        super().__init__()
+        self.net = nn.Sequential(_conv(3, 2 * w), _conv(2 * w, 2 * w), nn.MaxPool2d(2), _conv(2 * w, 4 * w),
+                                 _conv(4 * w, 4 * w), nn.MaxPool2d(2), _conv(4 * w, 4 * w), nn.Flatten(),
+                                 nn.Linear(4 * w * 16, 128), nn.LeakyReLU(0.2, inplace=True), nn.Linear(128, _READ))
+
+    def forward(self, crops: torch.Tensor) -> dict[str, torch.Tensor]:
+        out = self.net(crops - 0.5)
+        letters = len(LETTERS) + len(COLORS)
+        return {"letter": F.log_softmax(out[:, :len(LETTERS)], 1), "color": F.log_softmax(out[:, len(LETTERS):letters], 1),
+                "angle": F.log_softmax(out[:, letters:], 1)}
+
+
+def crop(frames: torch.Tensor, centres: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
+    """frames [Q, 3, H, W] -> [Q, 3, CROP, CROP] around centres [Q, 2], the view turned by `turn`:
+    a letter lying at angle a shows at a - turn."""
+    size = frames.shape[-1]
+    offsets = torch.arange(CROP, device=frames.device, dtype=torch.float32) - (CROP - 1) / 2
+    dy, dx = torch.meshgrid(offsets, offsets, indexing="ij")
+    cos, sin = torch.cos(turn)[:, None, None], torch.sin(turn)[:, None, None]
+    x = centres[:, 1, None, None] + cos * dx - sin * dy
+    y = centres[:, 0, None, None] + sin * dx + cos * dy
+    grid = torch.stack([(2 * x + 1) / size - 1, (2 * y + 1) / size - 1], -1)
+    return F.grid_sample(frames, grid, mode="bilinear", padding_mode="border", align_corners=False)
+
+
+def _bin_centres(device) -> torch.Tensor:
+    return torch.arange(ANGLE_BINS, device=device) * (2 * math.pi / ANGLE_BINS) - math.pi
+
+
+def angle_of(log_probs: torch.Tensor) -> torch.Tensor:
+    """The reader's angle bins -> a reading direction: the likeliest bin, refined by the circular
+    mean over it and its neighbours."""
+    best = log_probs.argmax(1)
+    around = (best[:, None] + torch.arange(-1, 2, device=best.device)) % ANGLE_BINS
+    weights = log_probs.gather(1, around).exp()
+    angles = _bin_centres(log_probs.device)[around]
+    return torch.atan2((weights * angles.sin()).sum(1), (weights * angles.cos()).sum(1))
+
+
+def angle_targets(angle: torch.Tensor) -> torch.Tensor:
+    """[Q] angles -> [Q, ANGLE_BINS]: split between the two nearest bins."""
+    position = torch.remainder(angle + math.pi, 2 * math.pi) / (2 * math.pi / ANGLE_BINS)
+    low = position.floor().long() % ANGLE_BINS
+    frac = position - position.floor()
+    target = torch.zeros(len(angle), ANGLE_BINS, device=angle.device)
+    target.scatter_add_(1, low[:, None], (1 - frac)[:, None])
+    target.scatter_add_(1, ((low + 1) % ANGLE_BINS)[:, None], frac[:, None])
+    return target
+
+
+def cell_centres(size: int, device) -> torch.Tensor:
+    """[size * size, 2]: each cell's centre in pixel-index coordinates (row, col)."""
+    axis = torch.arange(size, device=device, dtype=torch.float32) * CELL + (CELL - 1) / 2
+    return torch.stack(torch.meshgrid(axis, axis, indexing="ij"), -1).view(-1, 2)
+
+
+def soft_cell_target(points: torch.Tensor, size: int) -> torch.Tensor:
+    """points [..., 2] (pixels) -> [..., size * size]: bilinear weights over the 4 nearest cells,
+    so a finder trained on it can say where between cells a point lies."""
+    grid = ((points - (CELL - 1) / 2) / CELL).clamp(0, size - 1 - 1e-4)
+    low = grid.floor()
+    frac = grid - low
+    target = torch.zeros(*points.shape[:-1], size * size, device=points.device)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            weight = (frac[..., 0] if dr else 1 - frac[..., 0]) * (frac[..., 1] if dc else 1 - frac[..., 1])
+            index = ((low[..., 0] + dr).clamp(max=size - 1) * size + (low[..., 1] + dc).clamp(max=size - 1)).long()
+            target.scatter_add_(-1, index[..., None], weight[..., None])
+    return target
+
+
+def nearest_cell(points: torch.Tensor, size: int) -> torch.Tensor:
+    cell = ((points - (CELL - 1) / 2) / CELL).round().clamp(0, size - 1).long()
+    return cell[..., 0] * size + cell[..., 1]
+
+
+def disc(points: torch.Tensor, size: int, radius: float) -> torch.Tensor:
+    """[N, 2] -> [N, 1, size, size]: a soft disc of `radius` pixels around each point."""
+    axis = torch.arange(size, device=points.device, dtype=torch.float32)
+    rows, cols = torch.meshgrid(axis, axis, indexing="ij")
+    distance = ((rows - points[:, 0, None, None]) ** 2 + (cols - points[:, 1, None, None]) ** 2).sqrt()
+    return torch.sigmoid((radius - distance) / 0.5)[:, None]
+
+
+def copy_letter(image: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
+    """image [N, C, H, W] -> [N, C, H, W]: the pixels around `source` [N, 2] (row, col) moved
+    so that they centre on `target` and turned by `turn` [N] radians (a reading direction at
+    angle a ends at a + turn, angles as atan2(d_row, d_col)). Elsewhere zeros."""
+    size = image.shape[-1]
+    axis = torch.arange(size, device=image.device, dtype=torch.float32)
+    rows, cols = torch.meshgrid(axis, axis, indexing="ij")
+    dy, dx = rows - target[:, 0, None, None], cols - target[:, 1, None, None]
+    cos, sin = torch.cos(-turn)[:, None, None], torch.sin(-turn)[:, None, None]
+    x = source[:, 1, None, None] + cos * dx - sin * dy
+    y = source[:, 0, None, None] + sin * dx + cos * dy
+    grid = torch.stack([(2 * x + 1) / size - 1, (2 * y + 1) / size - 1], -1)
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+
+
+def wrap(angle: torch.Tensor) -> torch.Tensor:
+    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+
+
+class CopyModel(nn.Module):
+    def __init__(self, config):
+        """config: a VideoConfig (seepp/video/model.py); `nf` is the trunk's and the reader's width."""
+        super().__init__()
+        self.config = c = config
+        self.trunk = Trunk(c.nf)
+        width = self.trunk.out_dim
+        self.heads = nn.Conv2d(width + 2, 3 + 3 * N_SLOTS, 1)  # objectness, offset; per slot: logit, offset
+        self.reader = Reader(c.nf)
+        self.query = nn.Linear(c.vector_dim, width, bias=False)  # a phrase's embedding as a cell query
+        self.relation = nn.Sequential(nn.Linear(c.vector_dim, 64), nn.LeakyReLU(0.2), nn.Linear(64, len(RELATIONS)))
+        self.mask = nn.Sequential(_conv(3 + 1 + 2, 16), _conv(16, 16), nn.Conv2d(16, 1, 3, 1, 1))
+        nn.init.zeros_(self.mask[-1].weight)  # starts as the color-distance mask alone
+        nn.init.zeros_(self.mask[-1].bias)
+        self.pool = nn.Linear(width, c.g_dim)
+        self.concepts = ConceptSlots(c.g_dim, c.vector_dim, c.n_slots, c.slot_dim, c.concept_dim, soft_gates=True)
+        self.prior = nn.Linear(c.g_dim + self.concepts.out_dim, 2 * c.z_dim)
+        self.posterior = nn.Linear(2 * c.g_dim, 2 * c.z_dim)
+        # local: what a copy leaves wrong is within a few pixels of the letter's old and new place
+        self.fill_in = nn.Sequential(_conv(8 + c.z_dim, c.nf), _conv(c.nf, c.nf))
+        self.fill_out = nn.Conv2d(c.nf, 3, 3, 1, 1)
+        nn.init.zeros_(self.fill_out.weight)  # starts as the copy itself
+        nn.init.zeros_(self.fill_out.bias)
+
+    # --- seeing -------------------------------------------------------------------------
+    def see(self, frames: torch.Tensor) -> dict[str, torch.Tensor]:
+        """[N, 3, 64, 64] -> the feature map and the cell heads, cells flattened."""
+        features = self.trunk(frames)
+        n, width, size, _ = features.shape
+        heads = self.heads(torch.cat([features, coordinates(n, size, frames.device)], 1)).flatten(2)
+        return {"frames": frames, "features": features.flatten(2), "size": size, "objectness": heads[:, 0],
+                "offset": heads[:, 1:3], "slot": heads[:, 3:3 + N_SLOTS],
+                "slot_offset": heads[:, 3 + N_SLOTS:].view(n, N_SLOTS, 2, -1), "global": self.pool(features.mean((2, 3)))}
+
+    def cell_scores(self, seen: dict, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        """[Q, cells]: objectness plus how well each cell of frame `which` [Q] matches the
+        phrase embedding `vector` [Q, D]."""
+        features = seen["features"][which]
+        text = torch.einsum("qwc,qw->qc", features, self.query(vector)) / math.sqrt(features.shape[1])
+        return seen["objectness"][which] + text
+
+    def _point(self, seen: dict, which: torch.Tensor, cell: torch.Tensor, slot: int | None = None) -> torch.Tensor:
+        """Pixel position of `cell` [Q] of frame `which` [Q], with its offset (a letter's, or slot `slot`'s)."""
+        offsets = seen["offset"][which] if slot is None else seen["slot_offset"][which, slot]
+        return cell_centres(seen["size"], cell.device)[cell] + offsets.gather(2, cell[:, None, None].expand(-1, 2, 1))[..., 0]
+
+    def slots(self, seen: dict) -> torch.Tensor:
+        """[N, 4, 2]: each slot's centre, as the slot heads see it."""
+        n = seen["slot"].shape[0]
+        which = torch.arange(n, device=seen["slot"].device)
+        return torch.stack([self._point(seen, which, seen["slot"][:, k].argmax(1), k) for k in range(N_SLOTS)], 1)
+
+    def best_match(self, seen: dict, which: torch.Tensor, cells: torch.Tensor, glyphs: torch.Tensor,
+                   vector: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Among candidate cells [Q, K] of frame `which` [Q], the one that best holds the letter
+        and color `glyphs` [Q, 2] names (its phrase embedding `vector` [Q, D]): (index into K,
+        its position [Q, 2], the angle its letter lies at [Q])."""
+        q, k = cells.shape
+        scores = self.cell_scores(seen, which, vector).gather(1, cells)
+        flat_which = which[:, None].expand(-1, k).flatten()
+        points = self._point(seen, flat_which, cells.flatten())
+        read = self.reader(crop(seen["frames"][flat_which], points, torch.zeros(q * k, device=points.device)))
+        letter = read["letter"].view(q, k, -1).gather(2, glyphs[:, None, :1].clamp(min=0).expand(-1, k, 1))[..., 0]
+        color = read["color"].view(q, k, -1).gather(2, glyphs[:, None, 1:].clamp(min=0).expand(-1, k, 1))[..., 0]
+        best = (scores + letter + color).argmax(1)
+        rows = torch.arange(q, device=cells.device)
+        return best, points.view(q, k, 2)[rows, best], angle_of(read["angle"].view(q, k, -1)[rows, best])
+
+    # --- the copy -----------------------------------------------------------------------
+    def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
+        """The letter around `source` moved to `target`, turned by `turn`; its place filled with
+        the table's color around it. -> (composite, source mask, target mask).
+
+        The letter's mask starts from what needs no learning: pixels whose color is far from the
+        table's (the median of a ring around the disc), grown from the letter's middle through
+        such pixels only, so a neighbour that does not touch it stays behind. The mask net
+        corrects the color test where it is wrong (shadows, the board's edge): a copy is right
+        from the first step, and the learning is in the details."""
+        size = frame.shape[-1]
+        window = disc(source, size, DISC)
+        ring = (disc(source, size, DISC + 3) - window) > 0.5
+        table = torch.where(ring, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
+        unlike = (frame - table[:, :, None, None]).norm(dim=1, keepdim=True)
+        axis = torch.arange(size, device=frame.device, dtype=torch.float32)
+        rows, cols = torch.meshgrid(axis, axis, indexing="ij")
+        relative = torch.stack([rows - source[:, 0, None, None], cols - source[:, 1, None, None]], 1) / DISC
+        correction = self.mask(torch.cat([frame, window, relative], 1))
+        ink = torch.sigmoid((unlike - INK_DISTANCE) / INK_SOFTNESS + correction) * window
+        held = ink * disc(source, size, SEED)
+        for _ in range(GROW):
+            held = torch.minimum(F.max_pool2d(held, 3, 1, 1), ink)
+        emptied = frame * (1 - held) + table[:, :, None, None] * held
+        moved = copy_letter(torch.cat([frame * held, held], 1), source, target, turn)
+        placed = moved[:, 3:]
+        return emptied * (1 - placed) + moved[:, :3], held, placed
+
+    def fill(self, composite, frame, held, placed, z) -> torch.Tensor:
+        size = frame.shape[-1]
+        x = self.fill_in(torch.cat([composite, frame, held, placed, z[:, :, None, None].expand(-1, -1, size, size)], 1))
+        return (composite + self.fill_out(x)).clamp(0, 1)
+
+    def _gaussian(self, layer: nn.Linear, x: torch.Tensor, generator):
+        mu, logvar = layer(x).chunk(2, 1)
+        noise = torch.randn(mu.shape, generator=generator, device=mu.device)
+        return mu + noise * torch.exp(0.5 * logvar), mu, logvar
+
+    # --- training -----------------------------------------------------------------------
+    def forward(self, frames: torch.Tensor, vectors: torch.Tensor, generator: torch.Generator | None = None, *,
+                state: SceneState, object_vectors: torch.Tensor) -> dict[str, torch.Tensor]:
+        """frames [B, T, 3, 64, 64]; vectors [B, T-1, roles, D]; state: the simulator's geometry
+        of these videos (objects may hold pasted letters); object_vectors [26 * 6, D]: each
+        object's phrase embedding, letter-major."""
+        batch, steps = frames.shape[0], frames.shape[1] - 1
+        seen = self.see(frames.flatten(0, 1))
+        size, device = seen["size"], frames.device
+
+        # every letter of every keyframe: where it is (the finder), what it is and how it lies (the reader)
+        objects = state.objects.to(device).flatten(0, 1)  # [B*T, m, 5]
+        valid = objects[..., 3] >= 0
+        which = torch.arange(len(objects), device=device)[:, None].expand(-1, objects.shape[1])[valid]
+        obj = objects[valid]
+        letter, color = obj[:, 3].long(), obj[:, 4].long()
+        logits = self.cell_scores(seen, which, object_vectors.to(device)[letter * len(COLORS) + color])
+        find_loss = -(soft_cell_target(obj[:, :2], size) * F.log_softmax(logits, 1)).sum(1).mean()
+        cell = nearest_cell(obj[:, :2], size)
+        offset_loss = F.mse_loss(seen["offset"][which, :, cell], obj[:, :2] - cell_centres(size, device)[cell])
+        # the reader sees half the letters (a random half: it costs as much as the trunk), each from
+        # where the finder would put it (within a pixel), upright or turned
+        read_some = torch.rand(len(obj), generator=generator, device=device) < READ_SHARE
+        seen_obj, seen_which = obj[read_some], which[read_some]
+        jitter = (torch.rand(len(seen_obj), 2, generator=generator, device=device) - 0.5) * 2
+        turn = torch.where(torch.rand(len(seen_obj), generator=generator, device=device) < 0.5,
+                           (torch.rand(len(seen_obj), generator=generator, device=device) * 2 - 1) * math.pi,
+                           torch.zeros(len(seen_obj), device=device))
+        read = self.reader(crop(seen["frames"][seen_which], seen_obj[:, :2] + jitter, turn))
+        read_loss = -(read["letter"].gather(1, seen_obj[:, 3:4].long())
+                      + read["color"].gather(1, seen_obj[:, 4:5].long())).mean()
+        angle_loss = -(angle_targets(wrap(seen_obj[:, 2] - turn)) * read["angle"]).sum(1).mean()
+
+        slots = state.slots.to(device)[:, None].expand(-1, steps + 1, -1, -1).flatten(0, 1)  # [B*T, 4, 2]
+        slot_loss = -(soft_cell_target(slots, size) * F.log_softmax(seen["slot"], 2)).sum(2).mean()
+        slot_cell = nearest_cell(slots, size)  # [B*T, 4]
+        slot_offsets = seen["slot_offset"].gather(3, slot_cell[:, :, None, None].expand(-1, -1, 2, 1))[..., 0]
+        offset_loss = offset_loss + F.mse_loss(slot_offsets, slots - cell_centres(size, device)[slot_cell])
+
+        step_info = state.steps.to(device).flatten(0, 1)  # [B*(T-1), 4]
+        step_vectors = vectors.flatten(0, 1)
+        relation_loss = F.cross_entropy(self.relation(step_vectors[:, 2]), step_info[:, 2])
+
+        # the copy, made where the simulator says, and the fill
+        rows = torch.arange(len(step_info), device=device)
+        before = (torch.arange(batch, device=device)[:, None] * (steps + 1) + torch.arange(steps, device=device)).flatten()
+        previous, following = frames[:, :-1].flatten(0, 1), frames[:, 1:].flatten(0, 1)
+        moved = state.objects.to(device)[:, :steps].flatten(0, 1)[rows, step_info[:, 0]]
+        board_angle = state.board_angle.to(device)[:, None].expand(-1, steps).flatten()
+        target = state.slots.to(device)[:, None].expand(-1, steps, -1, -1).flatten(0, 1)[rows, step_info[:, 1]]
+        composite, held, placed = self.composite(previous, moved[:, :2], target, wrap(board_angle - moved[:, 2]))
+        g_before, g_after = seen["global"][before], seen["global"][before + 1]
+        z, mu_q, logvar_q = self._gaussian(self.posterior, torch.cat([g_before, g_after], 1), generator)
+        _, mu_p, logvar_p = self._gaussian(self.prior, torch.cat([g_before, self.concepts(g_before, step_vectors)], 1),
+                                           generator)
+        predicted = self.fill(composite, previous, held, placed, z)
+        mse = F.mse_loss(predicted, following)
+        kl = kl_divergence(mu_q, logvar_q, mu_p, logvar_p)
+        locate = find_loss + read_loss + angle_loss + offset_loss / CELL ** 2 + slot_loss + relation_loss
+        return {"loss": mse + self.config.beta * kl + self.config.locate_weight * locate, "mse": mse, "kl": kl,
+                "locate": locate, "frames": predicted.view(batch, steps, *predicted.shape[1:])}
+
+    # --- imagining ----------------------------------------------------------------------
+    def plan_step(self, frame: torch.Tensor, vectors: torch.Tensor, glyphs: torch.Tensor) -> dict[str, torch.Tensor]:
+        """What the finders read in `frame` [N, 3, 64, 64] for one step's phrases (vectors [N, roles, D],
+        glyphs [N, 4]: the object's letter and color, the reference's or -1): source, target, turn."""
+        seen = self.see(frame)
+        n, size = frame.shape[0], seen["size"]
+        which = torch.arange(n, device=frame.device)
+        objectness = seen["objectness"].view(n, 1, size, size)
+        peaks = objectness == F.max_pool2d(objectness, 3, 1, 1)  # one cell per letter
+        candidates = torch.where(peaks.flatten(1), seen["objectness"], -math.inf).topk(PROPOSALS, 1).indices
+        _, source, angle = self.best_match(seen, which, candidates, glyphs[:, :2], vectors[:, 1])
+        slots = self.slots(seen)
+        board_angle = torch.atan2(slots[:, -1, 0] - slots[:, 0, 0], slots[:, -1, 1] - slots[:, 0, 1])
+        relation = self.relation(vectors[:, 2]).argmax(1)
+        # the reference stands on the board: which slot holds it
+        at, _, _ = self.best_match(seen, which, nearest_cell(slots, size), glyphs[:, 2:], vectors[:, 3])
+        beside = at + torch.where(relation == RELATIONS.index("left_of"), -1, 1)
+        slot = torch.where(relation < N_SLOTS, relation, beside.clamp(0, N_SLOTS - 1))
+        return {"source": source, "target": slots[which, slot], "turn": wrap(board_angle - angle),
+                "global": seen["global"], "slot": slot}
+
+    @torch.no_grad()
+    def generate(self, first: torch.Tensor, vectors: torch.Tensor, steps: int,
+                 generator: torch.Generator | None = None, *, glyphs: torch.Tensor) -> torch.Tensor:
+        """first [B, 3, 64, 64] -> [B, steps + 1, 3, 64, 64]; glyphs [B, steps, 4]."""
+        frames = [first]
+        for t in range(steps):
+            found = self.plan_step(frames[-1], vectors[:, t], glyphs[:, t])
+            composite, held, placed = self.composite(frames[-1], found["source"], found["target"], found["turn"])
+            g = found["global"]
+            z, _, _ = self._gaussian(self.prior, torch.cat([g, self.concepts(g, vectors[:, t])], 1), generator)
+            frames.append(self.fill(composite, frames[-1], held, placed, z))
+        return torch.stack(frames, 1)

@@ -1,0 +1,213 @@
+"""ecsm_copy on the ci dataset's real frames: the copy along the simulator's geometry, the
+finders after a tiny training run, the shape prior, imagining, resuming, its params."""
+
+import copy
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from seepp.data.manifest import read_frames, read_videos
+from seepp.data.splits import train_test
+from seepp.errors import SeeppError
+from seepp.evaluate.plan_scores import planned_boards
+from seepp.language.grammar import LETTERS, parse_action
+from seepp.video.conditioning import Conditioner
+from seepp.video.copy_model import PROPOSALS, crop, wrap
+from seepp.video.data import read_sequences, to_float
+from seepp.video.glyph_prior import GlyphPaster, letter_pixels
+from seepp.video.imagine import VideoPredictor, imagine
+from seepp.video.model import build_model
+from seepp.video.scene_state import glyph_ids
+from seepp.video.train import StepVectors, VideoParams, train_video
+
+from .test_video import WordVectors
+
+
+def copy_params(ci_params, **copy_changes) -> VideoParams:
+    params = VideoParams.from_params({**ci_params, "model": "ecsm_copy"})
+    return replace(params, copy=replace(params.copy, **copy_changes))
+
+
+@pytest.fixture(scope="module")
+def ci_copy(ci_dataset, ci_params):
+    videos = read_videos(ci_dataset).to_pylist()
+    train, test = train_test(videos, "random")
+    frames = read_frames(ci_dataset)
+    return {"params": ci_params, "train": train, "test": test, "frames": frames,
+            "data": read_sequences(frames, train, "keyframe"), "test_data": read_sequences(frames, test, "keyframe")}
+
+
+def true_rollout(model, data) -> torch.Tensor:
+    """Every video of `data` from its first keyframe, each step copied where the simulator says
+    (z = 0): [N, 5, 3, 64, 64]."""
+    state = data.scene_state()
+    frames = [to_float(data.frames[:, 0])]
+    rows = torch.arange(len(data))
+    for t in range(4):
+        moved = state.objects[rows, t, state.steps[:, t, 0]]
+        target = state.slots[rows, state.steps[:, t, 1]]
+        composite, held, placed = model.composite(frames[-1], moved[:, :2], target,
+                                                  wrap(state.board_angle - moved[:, 2]))
+        frames.append(model.fill(composite, frames[-1], held, placed, torch.zeros(len(data), model.config.z_dim)))
+    return torch.stack(frames, 1)
+
+
+def test_the_copy_along_the_simulators_geometry_reads_as_the_true_keyframes(ci_copy, tiny_ocr):
+    """The copy path alone (an untrained model: the color-distance mask, the fill adds nothing),
+    fed the simulator's pick, place and turn, rolled out on its own frames for 4 steps."""
+    torch.manual_seed(0)
+    conditioner = Conditioner("ecsm_copy", WordVectors())
+    model = build_model(copy_params(ci_copy["params"]).model_config(conditioner)).eval()
+    data = ci_copy["data"]
+    with torch.no_grad():
+        copied = true_rollout(model, data)
+    reader = tiny_ocr["reader"]
+    boards = [board for video in ci_copy["train"] for board in planned_boards([parse_action(a) for a in video["plan"]])]
+
+    def read_right(frames: torch.Tensor) -> float:
+        """The share of board slots the OCR reads as the simulator's board after that action."""
+        return np.mean([a == b for r, board in zip(reader.read_tensor(frames.flatten(0, 1)), boards)
+                        for a, b in zip(r.board, board)])
+
+    assert read_right(copied[:, 1:]) >= 0.9  # the true keyframes: 1.0 (this OCR trained on them)
+    # doing nothing (the first keyframe again) is right only on the slots still empty
+    assert read_right(to_float(data.frames[:, :1]).expand(-1, 4, -1, -1, -1)) < 0.5
+    mse = ((copied[:, 1:] - to_float(data.frames[:, 1:])) ** 2).mean()
+    initial = ((to_float(data.frames[:, :1]) - to_float(data.frames[:, 1:])) ** 2).mean()
+    assert mse < 0.5 * initial
+
+
+def test_pasted_glyphs_are_letters_of_the_scenes_size_clear_of_the_scene(ci_copy):
+    data = ci_copy["data"]
+    state = data.scene_state()
+    paster = GlyphPaster(64)
+    assert paster.sprites.shape[:1] == (len(LETTERS),)
+    # the sprite's ink spans about the letter's cap height (an H upright: its rows with ink)
+    upright_h = paster.sprites[LETTERS.index("H"), 1, len(paster.angles) // 2]
+    rows = (upright_h.max(1).values > 0.5).sum().item()
+    assert abs(rows - letter_pixels(64)) <= 1.5
+    frames = to_float(data.frames[:4])
+    pasted, objects = paster.paste(frames, state.objects[:4], state.slots[:4], 2, torch.Generator().manual_seed(0))
+    new = objects[:, :, 6:]
+    assert (new[..., 3] >= 0).all()  # room was found
+    assert torch.equal(new[:, 0], new[:, 4])  # the same letter, in the same place, in every keyframe
+    for b in range(4):
+        changed = (pasted[b] - frames[b]).abs().sum((0, 1)) > 0
+        assert changed.any()
+        distance = torch.cdist(new[b, 0, :, :2], state.objects[b].reshape(-1, 5)[:, :2]).min()
+        assert distance > 8  # clear of every letter the video shows, wherever it is
+
+
+@pytest.fixture(scope="module")
+def trained_copy(ci_copy, tmp_path_factory):
+    """ecsm_copy trained by the stage's loop on the ci training videos, briefly."""
+    root = tmp_path_factory.mktemp("copy")
+    conditioner = Conditioner.build("ecsm_copy", ci_copy["train"], {"name": "onehot"})
+    params = copy_params(ci_copy["params"], epochs=60)
+    summary = train_video(params, ci_copy["data"], conditioner, root / "model", show_progress=False,
+                          resume_dir=root / "resume")
+    return {"dir": root / "model", "summary": summary, "conditioner": conditioner}
+
+
+def test_a_tiny_training_run_finds_the_named_letter_on_held_out_frames(ci_copy, trained_copy):
+    """Every letter of every held-out keyframe asked for by its phrase: found far more often
+    than by picking one of the letters found at random."""
+    model = VideoPredictor(trained_copy["dir"]).model
+    data = ci_copy["test_data"]
+    state = data.scene_state()
+    conditioner = trained_copy["conditioner"]
+    table = conditioner.object_vectors()
+    found = total = 0
+    with torch.no_grad():
+        for t in range(5):
+            seen = model.see(to_float(data.frames[:, t]))
+            size = seen["size"]
+            objectness = seen["objectness"].view(-1, 1, size, size)
+            peaks = objectness == torch.nn.functional.max_pool2d(objectness, 3, 1, 1)
+            candidates = torch.where(peaks.flatten(1), seen["objectness"], -torch.inf).topk(PROPOSALS, 1).indices
+            for i in range(state.objects.shape[2]):
+                obj = state.objects[:, t, i]
+                letter, color = obj[:, 3].long(), obj[:, 4].long()
+                which = torch.arange(len(data))
+                _, where, _ = model.best_match(seen, which, candidates, torch.stack([letter, color], 1),
+                                               table[letter * 6 + color])
+                found += ((where - obj[:, :2]).norm(dim=1) < 2).sum().item()
+                total += len(data)
+    assert found / total >= 0.4  # chance: 1 in 6 letters; 60 steps on 22 videos
+
+
+def test_a_trained_copy_model_imagines_deterministically(ci_copy, trained_copy):
+    summary = trained_copy["summary"]
+    assert summary["model"] == "ecsm_copy" and summary["epochs"] == 60
+    predictor = VideoPredictor(trained_copy["dir"])
+    video = ci_copy["test"][0]
+    plan = [parse_action(text) for text in video["plan"]]
+    first = ci_copy["test_data"].frames[0, 0].permute(1, 2, 0).numpy()
+    frames = imagine(predictor, first, video["task"], plan, n_samples=2, seed=3)
+    assert frames.shape == (2, 5, 64, 64, 3)
+    assert np.array_equal(frames, imagine(predictor, first, video["task"], plan, n_samples=2, seed=3))
+    # something moved onto the board at every step
+    assert all(np.abs(frames[:, t + 1].astype(int) - frames[:, t]).sum() > 0 for t in range(4))
+
+
+def test_resume_is_exact_for_the_copy_model(ci_copy, tmp_path):
+    data = ci_copy["data"]
+    params = replace(copy_params(ci_copy["params"], epochs=3), checkpoint_every=2)
+    conditioner = Conditioner("ecsm_copy", WordVectors())
+    whole = train_video(params, data, conditioner, tmp_path / "whole", show_progress=False, resume_dir=tmp_path / "r1")
+    assert train_video(params, data, conditioner, tmp_path / "split", show_progress=False,
+                       resume_dir=tmp_path / "r2", stop_after=3) == {}
+    resumed = train_video(params, data, conditioner, tmp_path / "split", show_progress=False, resume_dir=tmp_path / "r2")
+    assert sum(resumed["history"], []) == pytest.approx(sum(whole["history"], []))
+    a = torch.load(tmp_path / "whole" / "video.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "split" / "video.pt", weights_only=True)["state_dict"]
+    assert all(torch.allclose(a[k].float(), b[k].float()) for k in a)
+
+
+def test_a_crop_turned_by_a_letters_angle_shows_it_upright():
+    """crop(turn=a) shows a letter lying at angle a as it stands upright: what the reader's angle
+    targets and the copy's turn assume. An L at -120 degrees, on a blank frame."""
+    paster = GlyphPaster(64)
+    sprites = paster.sprites[LETTERS.index("L"), 1]
+
+    def frame_with(index):
+        frame = torch.zeros(1, 3, 64, 64)
+        frame[0, :, 24:41, 24:41] = sprites[index]
+        return frame
+
+    turned_index = 4
+    angle = paster.angles[turned_index].reshape(1)
+    centre = torch.tensor([[32.0, 32.0]])
+    upright = crop(frame_with(len(paster.angles) // 2), centre, torch.zeros(1))  # angle 0: upright
+    assert paster.angles[len(paster.angles) // 2] == 0
+    right = crop(frame_with(turned_index), centre, angle)
+    wrong = crop(frame_with(turned_index), centre, -angle)
+    assert ((right - upright) ** 2).mean() < 0.3 * ((wrong - upright) ** 2).mean()
+
+
+def test_copy_params_are_checked(ci_params):
+    params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
+    params["video"]["copy"]["widht"] = 8
+    with pytest.raises(SeeppError, match="widht"):
+        VideoParams.from_params(params)
+    params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
+    params["video"]["mode"] = "dense"
+    with pytest.raises(SeeppError, match="keyframes only"):
+        VideoParams.from_params(params)
+    params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
+    params["video"]["copy"]["epochs"] = 0
+    with pytest.raises(SeeppError, match="positive"):
+        VideoParams.from_params(params)
+
+
+def test_step_vectors_and_glyphs_of_a_plan(ci_copy):
+    video = ci_copy["train"][0]
+    labels = ci_copy["data"].labels[0]
+    glyphs = glyph_ids(labels)
+    assert glyphs.shape == (4, 4)
+    first = parse_action(video["plan"][0])
+    assert LETTERS[glyphs[0, 0]] == first.obj.letter and glyphs[0, 2] == -1  # a first step's reference: the board
+    vectors = StepVectors(Conditioner("ecsm_copy", WordVectors()), ci_copy["data"])(torch.arange(2))
+    assert vectors.shape[:3] == (2, 4, 4)
