@@ -2,7 +2,7 @@
 # Other profiles (profiles/*.yaml) override these keys through `dvc exp run -S`.
 seed: 0
 split: random  # random | unseen: which split the training stages use
-model: ecsm  # ecsm | ecsm_noplan | csm | svg_lp: the video model the train stage trains
+model: ecsm  # ecsm | ecsm_noplan | csm | svg_lp | ecsm_copy: the video model the train stage trains
 
 data:
   n_videos: 600
@@ -70,6 +70,11 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
   batch_size: 16
   epochs: 60
   checkpoint_every: 200  # steps
+  copy:  # ecsm_copy only (seepp/video/copy_model.py)
+    width: 16  # the letter finder's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
+    epochs: 24  # in place of video.epochs
+    pasted_letters: 2  # font-rendered letters pasted on the table of each training video: the shape prior
+    locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixel loss
 
 evaluate:  # the video model on its split's test videos
   samples: 4  # z samples per test video (image metrics: mean over them and best of them)
