@@ -269,7 +269,17 @@ class CopyModel(nn.Module):
         color = read["color"].view(q, k, -1).gather(2, glyphs[:, None, 1:].clamp(min=0).expand(-1, k, 1))[..., 0]
         best = (scores + letter + color).argmax(1)
         rows = torch.arange(q, device=cells.device)
-        return best, points.view(q, k, 2)[rows, best], angle_of(read["angle"].view(q, k, -1)[rows, best])
+        chosen = points.view(q, k, 2)[rows, best]
+        return best, chosen, self.read_angle(seen["frames"][which], chosen)
+
+    def read_angle(self, frames: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """The angle of the letter at `points` [Q, 2], read from 4 views turned by quarter turns and
+        agreed on (each view's bins turned back, the probabilities averaged)."""
+        quarter = ANGLE_BINS // 4
+        views = [self.reader(crop(frames, points, torch.full((len(points),), k * math.pi / 2, device=points.device)))
+                 for k in range(4)]
+        agreed = torch.stack([view["angle"].exp().roll(k * quarter, 1) for k, view in enumerate(views)]).mean(0)
+        return angle_of(agreed.log())
 
     # --- the copy -----------------------------------------------------------------------
     def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
