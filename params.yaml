@@ -72,7 +72,7 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
   checkpoint_every: 200  # steps
   copy:  # ecsm_copy only (seepp/video/copy_model.py)
     width: 16  # the letter finder's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
-    epochs: 24  # in place of video.epochs
+    epochs: 16  # in place of video.epochs
     pasted_letters: 2  # font-rendered letters pasted on the table of each training video: the shape prior
     locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixel loss
 

@@ -255,6 +255,15 @@ class CopyModel(nn.Module):
         which = torch.arange(n, device=seen["slot"].device)
         return torch.stack([self._point(seen, which, seen["slot"][:, k].argmax(1), k) for k in range(N_SLOTS)], 1)
 
+    def candidates(self, seen: dict, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        """[Q, PROPOSALS] cells: the peaks of the finder's scores for the phrase (what its loss trains),
+        one cell per peak, for the reader to choose among."""
+        size = seen["size"]
+        scores = self.cell_scores(seen, which, vector)
+        grid = scores.view(-1, 1, size, size)
+        peaks = (grid == F.max_pool2d(grid, 3, 1, 1)).flatten(1)
+        return torch.where(peaks, scores, -math.inf).topk(PROPOSALS, 1).indices
+
     def best_match(self, seen: dict, which: torch.Tensor, cells: torch.Tensor, glyphs: torch.Tensor,
                    vector: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Among candidate cells [Q, K] of frame `which` [Q], the one that best holds the letter
@@ -388,10 +397,8 @@ class CopyModel(nn.Module):
         seen = self.see(frame)
         n, size = frame.shape[0], seen["size"]
         which = torch.arange(n, device=frame.device)
-        objectness = seen["objectness"].view(n, 1, size, size)
-        peaks = objectness == F.max_pool2d(objectness, 3, 1, 1)  # one cell per letter
-        candidates = torch.where(peaks.flatten(1), seen["objectness"], -math.inf).topk(PROPOSALS, 1).indices
-        _, source, angle = self.best_match(seen, which, candidates, glyphs[:, :2], vectors[:, 1])
+        _, source, angle = self.best_match(seen, which, self.candidates(seen, which, vectors[:, 1]), glyphs[:, :2],
+                                           vectors[:, 1])
         slots = self.slots(seen)
         board_angle = torch.atan2(slots[:, -1, 0] - slots[:, 0, 0], slots[:, -1, 1] - slots[:, 0, 1])
         relation = self.relation(vectors[:, 2]).argmax(1)
