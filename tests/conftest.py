@@ -57,6 +57,19 @@ def ci_dataset(ci_params, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def ci_video(ci_dataset, ci_params) -> dict:
+    """The ci dataset's random split as the video models see it: keyframe sequences."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.video.data import read_sequences
+
+    train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    frames = read_frames(ci_dataset)
+    return {"params": ci_params, "train": train, "test": test, "frames": frames,
+            "data": read_sequences(frames, train, "keyframe"), "test_data": read_sequences(frames, test, "keyframe")}
+
+
+@pytest.fixture(scope="session")
 def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
     from seepp.data.manifest import read_frames, read_videos

@@ -24,7 +24,7 @@ def test_a_bad_model_is_one_line_and_exit_2():
     result = subprocess.run([sys.executable, "-m", "seepp.cli", "ablate", "--models", "csm,nope"], cwd=REPO,
                             capture_output=True, text=True)
     assert result.returncode == 2 and result.stderr.strip().splitlines() == [
-        "error: unknown model nope; choose from svg_lp, csm, ecsm, ecsm_noplan"]
+        "error: unknown model nope; choose from svg_lp, csm, ecsm, ecsm_noplan, ecsm_copy"]
 
 
 def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):

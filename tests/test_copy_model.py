@@ -8,14 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import train_test
 from seepp.errors import SeeppError
 from seepp.evaluate.plan_scores import planned_boards
 from seepp.language.grammar import LETTERS, parse_action
 from seepp.video.conditioning import Conditioner
 from seepp.video.copy_model import PROPOSALS, crop, wrap
-from seepp.video.data import read_sequences, to_float
+from seepp.video.data import to_float
 from seepp.video.glyph_prior import GlyphPaster, letter_pixels
 from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.model import build_model
@@ -28,15 +26,6 @@ from .test_video import WordVectors
 def copy_params(ci_params, **copy_changes) -> VideoParams:
     params = VideoParams.from_params({**ci_params, "model": "ecsm_copy"})
     return replace(params, copy=replace(params.copy, **copy_changes))
-
-
-@pytest.fixture(scope="module")
-def ci_copy(ci_dataset, ci_params):
-    videos = read_videos(ci_dataset).to_pylist()
-    train, test = train_test(videos, "random")
-    frames = read_frames(ci_dataset)
-    return {"params": ci_params, "train": train, "test": test, "frames": frames,
-            "data": read_sequences(frames, train, "keyframe"), "test_data": read_sequences(frames, test, "keyframe")}
 
 
 def true_rollout(model, data) -> torch.Tensor:
@@ -54,17 +43,17 @@ def true_rollout(model, data) -> torch.Tensor:
     return torch.stack(frames, 1)
 
 
-def test_the_copy_along_the_simulators_geometry_reads_as_the_true_keyframes(ci_copy, tiny_ocr):
+def test_the_copy_along_the_simulators_geometry_reads_as_the_true_keyframes(ci_video, tiny_ocr):
     """The copy path alone (an untrained model: the color-distance mask, the fill adds nothing),
     fed the simulator's pick, place and turn, rolled out on its own frames for 4 steps."""
     torch.manual_seed(0)
     conditioner = Conditioner("ecsm_copy", WordVectors())
-    model = build_model(copy_params(ci_copy["params"]).model_config(conditioner)).eval()
-    data = ci_copy["data"]
+    model = build_model(copy_params(ci_video["params"]).model_config(conditioner)).eval()
+    data = ci_video["data"]
     with torch.no_grad():
         copied = true_rollout(model, data)
     reader = tiny_ocr["reader"]
-    boards = [board for video in ci_copy["train"] for board in planned_boards([parse_action(a) for a in video["plan"]])]
+    boards = [board for video in ci_video["train"] for board in planned_boards([parse_action(a) for a in video["plan"]])]
 
     def read_right(frames: torch.Tensor) -> float:
         """The share of board slots the OCR reads as the simulator's board after that action."""
@@ -79,8 +68,8 @@ def test_the_copy_along_the_simulators_geometry_reads_as_the_true_keyframes(ci_c
     assert mse < 0.5 * initial
 
 
-def test_pasted_glyphs_are_letters_of_the_scenes_size_clear_of_the_scene(ci_copy):
-    data = ci_copy["data"]
+def test_pasted_glyphs_are_letters_of_the_scenes_size_clear_of_the_scene(ci_video):
+    data = ci_video["data"]
     state = data.scene_state()
     paster = GlyphPaster(64)
     assert paster.sprites.shape[:1] == (len(LETTERS),)
@@ -101,21 +90,21 @@ def test_pasted_glyphs_are_letters_of_the_scenes_size_clear_of_the_scene(ci_copy
 
 
 @pytest.fixture(scope="module")
-def trained_copy(ci_copy, tmp_path_factory):
+def trained_copy(ci_video, tmp_path_factory):
     """ecsm_copy trained by the stage's loop on the ci training videos, briefly."""
     root = tmp_path_factory.mktemp("copy")
-    conditioner = Conditioner.build("ecsm_copy", ci_copy["train"], {"name": "onehot"})
-    params = copy_params(ci_copy["params"], epochs=60)
-    summary = train_video(params, ci_copy["data"], conditioner, root / "model", show_progress=False,
+    conditioner = Conditioner.build("ecsm_copy", ci_video["train"], {"name": "onehot"})
+    params = copy_params(ci_video["params"], epochs=60)
+    summary = train_video(params, ci_video["data"], conditioner, root / "model", show_progress=False,
                           resume_dir=root / "resume")
     return {"dir": root / "model", "summary": summary, "conditioner": conditioner}
 
 
-def test_a_tiny_training_run_finds_the_named_letter_on_held_out_frames(ci_copy, trained_copy):
+def test_a_tiny_training_run_finds_the_named_letter_on_held_out_frames(ci_video, trained_copy):
     """Every letter of every held-out keyframe asked for by its phrase: found far more often
     than by picking one of the letters found at random."""
     model = VideoPredictor(trained_copy["dir"]).model
-    data = ci_copy["test_data"]
+    data = ci_video["test_data"]
     state = data.scene_state()
     conditioner = trained_copy["conditioner"]
     table = conditioner.object_vectors()
@@ -138,13 +127,13 @@ def test_a_tiny_training_run_finds_the_named_letter_on_held_out_frames(ci_copy, 
     assert found / total >= 0.4  # chance: 1 in 6 letters; 60 steps on 22 videos
 
 
-def test_a_trained_copy_model_imagines_deterministically(ci_copy, trained_copy):
+def test_a_trained_copy_model_imagines_deterministically(ci_video, trained_copy):
     summary = trained_copy["summary"]
     assert summary["model"] == "ecsm_copy" and summary["epochs"] == 60
     predictor = VideoPredictor(trained_copy["dir"])
-    video = ci_copy["test"][0]
+    video = ci_video["test"][0]
     plan = [parse_action(text) for text in video["plan"]]
-    first = ci_copy["test_data"].frames[0, 0].permute(1, 2, 0).numpy()
+    first = ci_video["test_data"].frames[0, 0].permute(1, 2, 0).numpy()
     frames = imagine(predictor, first, video["task"], plan, n_samples=2, seed=3)
     assert frames.shape == (2, 5, 64, 64, 3)
     assert np.array_equal(frames, imagine(predictor, first, video["task"], plan, n_samples=2, seed=3))
@@ -152,9 +141,9 @@ def test_a_trained_copy_model_imagines_deterministically(ci_copy, trained_copy):
     assert all(np.abs(frames[:, t + 1].astype(int) - frames[:, t]).sum() > 0 for t in range(4))
 
 
-def test_resume_is_exact_for_the_copy_model(ci_copy, tmp_path):
-    data = ci_copy["data"]
-    params = replace(copy_params(ci_copy["params"], epochs=3), checkpoint_every=2)
+def test_resume_is_exact_for_the_copy_model(ci_video, tmp_path):
+    data = ci_video["data"]
+    params = replace(copy_params(ci_video["params"], epochs=3), checkpoint_every=2)
     conditioner = Conditioner("ecsm_copy", WordVectors())
     whole = train_video(params, data, conditioner, tmp_path / "whole", show_progress=False, resume_dir=tmp_path / "r1")
     assert train_video(params, data, conditioner, tmp_path / "split", show_progress=False,
@@ -202,12 +191,12 @@ def test_copy_params_are_checked(ci_params):
         VideoParams.from_params(params)
 
 
-def test_step_vectors_and_glyphs_of_a_plan(ci_copy):
-    video = ci_copy["train"][0]
-    labels = ci_copy["data"].labels[0]
+def test_step_vectors_and_glyphs_of_a_plan(ci_video):
+    video = ci_video["train"][0]
+    labels = ci_video["data"].labels[0]
     glyphs = glyph_ids(labels)
     assert glyphs.shape == (4, 4)
     first = parse_action(video["plan"][0])
     assert LETTERS[glyphs[0, 0]] == first.obj.letter and glyphs[0, 2] == -1  # a first step's reference: the board
-    vectors = StepVectors(Conditioner("ecsm_copy", WordVectors()), ci_copy["data"])(torch.arange(2))
+    vectors = StepVectors(Conditioner("ecsm_copy", WordVectors()), ci_video["data"])(torch.arange(2))
     assert vectors.shape[:3] == (2, 4, 4)

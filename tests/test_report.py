@@ -172,3 +172,16 @@ def test_an_experiment_only_in_git_has_its_gallery_images_written_beside_the_pag
     text = gallery_html([run], tmp_path / "out" / "gallery.html")
     assert '<img src="gallery/lucid-fern/v00009.png"' in text and "Spell the word &lt;B&gt;" in text
     assert (tmp_path / "out" / "gallery" / "lucid-fern" / "v00009.png").read_bytes() == png.read_bytes()
+
+
+def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
+    """video.copy is ecsm_copy's alone: a CSM run saved before it existed still shares the tables,
+    while two ecsm_copy runs of other copy params do not."""
+    from seepp.evaluate.report import _shared_params
+
+    old = yaml.safe_dump({"model": "csm", "split": "unseen", "video": {"nf": 8, "mode": "keyframe"}})
+    workspace = {"model": "ecsm_copy", "split": "random", "video": {"nf": 8, "mode": "keyframe", "copy": {"width": 16}}}
+    assert _shared_params(old, "csm") == _shared_params(yaml.safe_dump(workspace), "csm")
+    wider = {**workspace, "video": {**workspace["video"], "copy": {"width": 32}}}
+    assert _shared_params(yaml.safe_dump(wider), "ecsm_copy") != _shared_params(yaml.safe_dump(workspace), "ecsm_copy")
+    assert _shared_params(old, "csm") != _shared_params(yaml.safe_dump({**workspace, "seed": 1}), "csm")

@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 import torch
 
-from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import train_test
 from seepp.errors import SeeppError
 from seepp.language.encoders import OneHotEncoder
 from seepp.language.grammar import CSMLabel, parse_action
@@ -40,15 +38,6 @@ def conditioner_for(kind, train):
     if MODELS[kind][0] == "text_encoder":
         return Conditioner(kind, WordVectors())
     return Conditioner.build(kind, train)
-
-
-@pytest.fixture(scope="module")
-def ci_video(ci_dataset, ci_params):
-    videos = read_videos(ci_dataset).to_pylist()
-    train, test = train_test(videos, "random")
-    frames = read_frames(ci_dataset)
-    return {"params": ci_params, "train": train, "test": test, "frames": frames,
-            "data": read_sequences(frames, train, "keyframe")}
 
 
 def tiny(ci_params, kind, **changes) -> VideoParams:
@@ -298,9 +287,12 @@ from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
 from seepp.video.train import VideoParams, train_video
 manifests, out = Path(sys.argv[1]), Path(sys.argv[2])
-params = yaml.safe_load(open("{repo}/params.yaml"))
-for key, value in yaml.safe_load(open("{repo}/profiles/ci.yaml")).items():
-    params[key] = {{**params.get(key, {{}}), **value}}
+def merged(base, overrides):
+    out = dict(base)
+    for key, value in overrides.items():
+        out[key] = merged(out.get(key, {{}}), value) if isinstance(value, dict) else value
+    return out
+params = merged(yaml.safe_load(open("{repo}/params.yaml")), yaml.safe_load(open("{repo}/profiles/ci.yaml")))
 train, _ = train_test(read_videos(manifests).to_pylist(), "random")
 video = replace(VideoParams.from_params({{**params, "model": "{model}"}}), epochs={epochs}, checkpoint_every=1)
 summary = train_video(video, read_sequences(read_frames(manifests), train, "keyframe"),

@@ -170,14 +170,17 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
 
 
 VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must agree on every other param
+OWN_PARAMS = {"ecsm_copy": ("video.copy",)}  # read by that model alone: a run of another model agrees whatever they say
 
 
-def _shared_params(text: bytes | None) -> dict | None:
-    """A params.yaml without the VARIED keys (None: no params file)."""
+def _shared_params(text: bytes | None, model: str | None = None) -> dict | None:
+    """A params.yaml without the VARIED keys and the params only models other than `model` read
+    (None: no params file)."""
     if not text:
         return None
     params = yaml.safe_load(text) or {}
-    for dotted in VARIED:
+    ignored = VARIED + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
+    for dotted in ignored:
         *parents, leaf = dotted.split(".")
         node = params
         for key in parents:
@@ -211,12 +214,15 @@ def gather_runs(root) -> list[Run]:
         if name not in saved:  # a saved experiment is read from its saved copy
             candidates.append((name, "experiment", _git_reader(root, ref), None))
     candidates += [(name, "saved", _file_reader(root / RUNS_DIR / name), root / RUNS_DIR / name) for name in saved]
-    params = _shared_params(_file_reader(root)("params.yaml"))
+    workspace = _file_reader(root)("params.yaml")
     runs = []
     for name, source, read, folder in candidates:
         video = read(str(VIDEO_METRICS))
-        if video and _shared_params(read("params.yaml")) == params:  # no evaluate stage run: no metrics
-            runs.append(Run(name, json.loads(video), source, read, folder))
+        if not video:  # no evaluate stage run: no metrics
+            continue
+        metrics = json.loads(video)
+        if _shared_params(read("params.yaml"), metrics.get("model")) == _shared_params(workspace, metrics.get("model")):
+            runs.append(Run(name, metrics, source, read, folder))
     return runs
 
 
