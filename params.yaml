@@ -2,7 +2,7 @@
 # Other profiles (profiles/*.yaml) override these keys through `dvc exp run -S`.
 seed: 0
 split: random  # random | unseen: which split the training stages use
-model: ecsm  # ecsm | ecsm_noplan | csm | svg_lp | ecsm_copy: the video model the train stage trains
+model: ecsm_copy  # ecsm_copy | ecsm | ecsm_noplan | csm | svg_lp: the video model the train stage trains
 
 data:
   n_videos: 600

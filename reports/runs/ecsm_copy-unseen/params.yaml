@@ -1,0 +1,94 @@
+# The default profile: `dvc repro` end to end on a 2-core laptop.
+# Other profiles (profiles/*.yaml) override these keys through `dvc exp run -S`.
+seed: 0
+split: unseen  # random | unseen: which split the training stages use
+model: ecsm_copy # ecsm | ecsm_noplan | csm | svg_lp | ecsm_copy: the video model the train stage trains
+
+data:
+  n_videos: 600
+  n_words: 500
+  word_list: english-words:web2  # or a text file, one 4-letter word a line
+  colors:
+  - red
+  - green
+  - blue
+  - yellow
+  - purple
+  - orange
+  unseen_letters:               # never in a training scene of the unseen split
+  - F
+  - J
+  - Q
+  - X
+  random_test_fraction: 0.0904  # the paper's 466 of 5154 test videos
+  unseen_word_fraction: 0.1131  # the paper's 381 of 3368 words hold an unseen letter
+
+render:
+  image_size: 128  # stored size; the models downsample to 64
+  frames_per_action: 6  # dense frames per action, the last being its keyframe
+  videos_per_shard: 25
+
+planner:
+  base_model:       # a model to fine-tune (gpt2-medium, or a folder); null: GPT-2 from scratch, offline
+  scene_aware: true  # the prompt lists the scene's 6 objects, so plans name colors that exist
+  augment_orders: true  # train on every policy-valid order of each training scene, not only its own
+  recolorings: 4  # extra copies of each scene and plan with the color names permuted
+  n_layer: 3
+  n_embd: 96
+  n_head: 4
+  epochs: 12
+  batch_size: 32
+  learning_rate: 0.003
+
+ocr:  # trained on the random split's training frames whatever `split` says; scored on its test keyframes
+  locator_width: 48  # channels of the net that finds the slots and the letters
+  glyph_width: 24  # channels of the net that reads one letter (x2, x4 deeper)
+  hidden: 128
+  epochs: 10
+  batch_size: 64
+  learning_rate: 0.002
+  blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
+  noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
+  eval_blur_sigmas:
+  - 0.5
+  - 1.0
+  - 1.5
+
+text_encoder:  # the frozen text encoder ECSM embeds instructions with
+  name: clip  # clip | minilm | onehot
+  model: seepp-glyph-clip  # an open_clip model (clip only)
+  pretrained:       # an open_clip tag (needs the model hub) or a checkpoint path; null: pretrain the glyph CLIP here
+  glyph_clip:  # See-PP's own small CLIP, pretrained on rendered glyph/caption pairs
+    steps: 2500
+    batch_size: 128
+    learning_rate: 0.001
+    pool_size: 16384  # glyphs kept rendered; batches are drawn from them
+    refresh: 32  # glyphs of the pool rendered anew each step
+    eval_images: 1560  # held-out glyph renders (each pose) for the zero-shot measure
+
+video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's published sizes)
+  mode: keyframe  # keyframe (5 frames a video) | dense (every frame)
+  g_dim: 64  # the encoder's output (SVG-LP: 128)
+  z_dim: 10
+  rnn_size: 128  # LSTM width (SVG-LP: 256)
+  predictor_layers: 2
+  prior_layers: 1  # of the Gaussian-LSTM prior and posterior
+  nf: 32  # the encoder's first width (SVG-LP: 64)
+  n_slots: 32  # ECSM's concept slots (CSM has one per concept of its dictionary)
+  slot_dim: 8
+  concept_dim: 32  # each constituent's composed concept vector c^j
+  beta: 0.0001
+  learning_rate: 0.002
+  beta1: 0.9
+  batch_size: 16
+  epochs: 60
+  checkpoint_every: 200  # steps
+  copy:  # ecsm_copy only (seepp/video/copy_model.py)
+    width: 16  # the letter finder's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
+    epochs: 16  # in place of video.epochs
+    pasted_letters: 2  # font-rendered letters pasted on the table of each training video: the shape prior
+    locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixel loss
+
+evaluate:  # the video model on its split's test videos
+  samples: 4  # z samples per test video (image metrics: mean over them and best of them)
+  showcase: 3  # test videos of each split that every run imagines, for the report's figures and gallery
