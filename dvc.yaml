@@ -1,13 +1,11 @@
 stages:
   render:
-    cmd: python stages/render.py
+    cmd: python -m stages.render
     deps:
       - stages/render.py
+      - seepp/core
       - seepp/sim
-      - seepp/language/grammar.py
-      - seepp/data/words.py
-      - seepp/data/schemas.py
-      - seepp/config.py
+      - seepp/data
     params:
       - seed
       - data
@@ -15,12 +13,11 @@ stages:
     outs:
       - data/raw
   manifest:
-    cmd: python stages/manifest.py
+    cmd: python -m stages.manifest
     deps:
       - stages/manifest.py
-      - seepp/data/manifest.py
-      - seepp/data/schemas.py
-      - seepp/config.py
+      - seepp/core
+      - seepp/data
       - data/raw
     params:
       - seed
@@ -30,19 +27,15 @@ stages:
     metrics:
       - metrics/data.json:
           cache: false
-  planner:
-    cmd: python stages/planner.py
+  planner_train:
+    cmd: python -m stages.planner_train
     deps:
-      - stages/planner.py
-      - seepp/language/grammar.py
-      - seepp/language/planner.py
-      - seepp/language/plan_eval.py
-      - seepp/sim
-      - seepp/data/manifest.py
-      - seepp/data/splits.py
-      - seepp/training.py
-      - seepp/tracking.py
-      - data/manifests
+      - stages/planner_train.py
+      - seepp/core
+      - seepp/data
+      - seepp/nn
+      - seepp/planner
+      - data/manifests/videos.parquet  # words, scenes and plans: no frame, so a re-render leaves it alone
     params:
       - seed
       - split
@@ -50,20 +43,36 @@ stages:
     outs:
       - models/planner
     metrics:
+      - metrics/planner_train.json:
+          cache: false
+  planner_eval:
+    cmd: python -m stages.planner_eval
+    deps:
+      - stages/planner_eval.py
+      - seepp/core
+      - seepp/data
+      - seepp/nn
+      - seepp/planner
+      - seepp/sim
+      - seepp/evaluation
+      - data/manifests/videos.parquet
+      - models/planner
+    params:
+      - seed
+      - split
+      - planner
+    metrics:
       - metrics/planner.json:
           cache: false
   ocr:
-    cmd: python stages/ocr.py
+    cmd: python -m stages.ocr
     deps:
       - stages/ocr.py
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
       - seepp/ocr
-      - seepp/data/frames.py
-      - seepp/data/manifest.py
-      - seepp/data/splits.py
-      - seepp/language/grammar.py
-      - seepp/config.py
-      - seepp/training.py
-      - seepp/tracking.py
       - data/manifests
     params:
       - seed
@@ -76,22 +85,14 @@ stages:
       - metrics/ocr.json:
           cache: false
   text_encoder:
-    cmd: python stages/text_encoder.py
+    cmd: python -m stages.text_encoder
     deps:
       - stages/text_encoder.py
-      - seepp/language/__init__.py
-      - seepp/language/encoders.py
-      - seepp/language/glyph_clip.py
-      - seepp/language/grammar.py
-      - seepp/sim/world.py
-      - seepp/ocr/model.py
-      - seepp/ocr/train.py
-      - seepp/ocr/geometry.py
-      - seepp/data/frames.py
-      - seepp/data/manifest.py
-      - seepp/data/splits.py
-      - seepp/training.py
-      - seepp/tracking.py
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
+      - seepp/text
       - data/manifests
     params:
       - seed
@@ -103,21 +104,15 @@ stages:
           cache: false
 
   train:
-    cmd: python stages/train.py
+    cmd: python -m stages.train
     deps:
       - stages/train.py
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
+      - seepp/text
       - seepp/video
-      - seepp/language/encoders.py
-      - seepp/language/grammar.py
-      - seepp/language/glyph_clip.py  # ecsm_copy's shape prior renders its fonts
-      - seepp/ocr/geometry.py  # ecsm_copy's supervision: the simulator's state through the camera
-      - seepp/sim/world.py
-      - seepp/data/frames.py
-      - seepp/data/manifest.py
-      - seepp/data/splits.py
-      - seepp/config.py
-      - seepp/training.py
-      - seepp/tracking.py
       - data/manifests
       - models/text_encoder
     params:
@@ -134,19 +129,18 @@ stages:
           cache: false
 
   evaluate:
-    cmd: python stages/evaluate.py
+    cmd: python -m stages.evaluate
     deps:
       - stages/evaluate.py
-      - seepp/evaluate
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
+      - seepp/planner
+      - seepp/ocr
+      - seepp/text
       - seepp/video
-      - seepp/ocr/geometry.py
-      - seepp/ocr/model.py
-      - seepp/language/planner.py
-      - seepp/language/grammar.py
-      - seepp/language/encoders.py
-      - seepp/data/frames.py
-      - seepp/data/manifest.py
-      - seepp/data/splits.py
+      - seepp/evaluation
       - data/manifests
       - models/video
       - models/ocr
@@ -167,12 +161,18 @@ stages:
           cache: false
 
   report:
-    cmd: python stages/report.py
+    cmd: python -m stages.report
     always_changed: true
     deps:
       - stages/report.py
-      - seepp/evaluate/report.py
-      - seepp/evaluate/showcase.py
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
+      - seepp/text
+      - seepp/video
+      - seepp/evaluation
+      - seepp/report
       - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json

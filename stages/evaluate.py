@@ -9,39 +9,35 @@ the showcase every run imagines alike (reports/showcase/: the report's figures a
 import tempfile
 from pathlib import Path
 
-from seepp.config import MANIFEST_DIR, load_params, require, section
+from seepp.core.errors import SeeppError, run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import EvaluateParams, load_params
+from seepp.core.paths import KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR, VIDEO_METRICS
+from seepp.core.progress import progress_bar
+from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import split_name, train_test
-from seepp.errors import SeeppError, run_or_exit
-from seepp.evaluate import KEYFRAME_PLOT, SHOWCASE_DIR, VIDEO_METRICS
-from seepp.evaluate.evaluate import evaluate_model
-from seepp.evaluate.image_metrics import Lpips
-from seepp.evaluate.showcase import showcase_videos, write_showcase
-from seepp.files import write_json
-from seepp.language.planner import Planner
-from seepp.ocr import OCR_DIR
+from seepp.data.viz import side_by_side_gif
+from seepp.evaluation.image_metrics import Lpips
+from seepp.evaluation.showcase import showcase_videos, write_showcase
+from seepp.evaluation.video import evaluate_model
 from seepp.ocr.model import OcrReader
-from seepp.progress import progress_bar
-from seepp.tracking import tracked_run
-from seepp.video import VIDEO_DIR
+from seepp.planner.decoding import Planner
 from seepp.video.imagine import VideoPredictor
-from seepp.viz import side_by_side_gif
 
 
 def main():
     params = load_params()
     split = split_name(params)
-    n_samples = require(section(params, "evaluate"), "samples", int, "evaluate")
-    per_split = require(section(params, "evaluate"), "showcase", int, "evaluate")
-    if n_samples < 1 or per_split < 0:
-        raise SeeppError("params: evaluate.samples must be at least 1 and evaluate.showcase at least 0")
+    evaluate = EvaluateParams.from_params(params)
+    n_samples, per_split = evaluate.samples, evaluate.showcase
     predictor = VideoPredictor(VIDEO_DIR)
     if predictor.kind != params.get("model"):
         raise SeeppError(f"{VIDEO_DIR} holds a {predictor.kind} model but params say model={params.get('model')}: "
                          "run `dvc repro train`")
     videos = read_videos(MANIFEST_DIR).to_pylist()
     _, test = train_test(videos, split)
-    planner = Planner(Path("models/planner")) if predictor.needs_plan else None
+    planner = Planner(PLANNER_DIR) if predictor.needs_plan else None
     lpips = Lpips.load()
     with tracked_run("evaluate", {"seed": params["seed"], "split": split, "model": predictor.kind,
                                   "evaluate": params["evaluate"]}) as run:

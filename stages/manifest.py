@@ -1,9 +1,10 @@
 """DVC stage `manifest`: data/raw -> data/manifests/{videos,frames}.parquet, metrics/data.json."""
 
-from seepp.config import DATA_METRICS, MANIFEST_DIR, RAW_DIR, load_params
+from seepp.core.errors import run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import load_params
+from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
 from seepp.data.manifest import build_manifest
-from seepp.errors import run_or_exit
-from seepp.files import write_json
 
 
 def main():

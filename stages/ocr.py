@@ -5,16 +5,17 @@ Trained on every ground-truth frame of the random split's training videos, whate
 hides from the video models. Scored on the random split's test keyframes.
 """
 
-from seepp.config import MANIFEST_DIR, load_params
+from seepp.core.errors import run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import OcrParams, load_params
+from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
+from seepp.core.tracking import tracked_run
+from seepp.data.keyframes import frame_set
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
-from seepp.errors import run_or_exit
-from seepp.files import write_json
-from seepp.ocr import OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
 from seepp.ocr.evaluate import evaluate
 from seepp.ocr.model import OcrReader
-from seepp.ocr.train import OcrParams, frame_set, train_ocr
-from seepp.tracking import tracked_run
+from seepp.ocr.train import train_ocr
 
 
 def main():

@@ -1,8 +1,9 @@
 """DVC stage `render`: params (seed, data, render) -> data/raw (sharded episodes)."""
 
-from seepp.config import RAW_DIR, load_params
-from seepp.errors import run_or_exit
-from seepp.sim.render import render_dataset
+from seepp.core.errors import run_or_exit
+from seepp.core.params import load_params
+from seepp.core.paths import RAW_DIR
+from seepp.data.render import render_dataset
 
 
 def main():

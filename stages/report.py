@@ -7,9 +7,9 @@ changing any dependency.
 
 from pathlib import Path
 
-from seepp.errors import run_or_exit
-from seepp.evaluate import FIGURES_DIR, TABLES
-from seepp.evaluate.report import write_report
+from seepp.core.errors import run_or_exit
+from seepp.core.paths import FIGURES_DIR, TABLES
+from seepp.report.report import write_report
 
 
 def main():

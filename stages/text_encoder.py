@@ -7,16 +7,23 @@ and of letters cut from the random split's test frames (metrics/text_encoder.jso
 only, nothing to train here. In every case models/text_encoder/encoder.json says which.
 """
 
-from seepp.config import MANIFEST_DIR, load_params
+from seepp.core.errors import run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import TextEncoderParams, load_params
+from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
+from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
-from seepp.errors import run_or_exit
-from seepp.files import write_json
-from seepp.language import SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
-from seepp.language.encoders import ClipEncoder, MiniLMEncoder, TextEncoderParams
-from seepp.language.glyph_clip import (GLYPH_CLIP_FILE, UPRIGHT_ANGLE, GlyphClipParams, held_out_glyphs,
-                                       pretrain_glyph_clip, scene_crops, zero_shot)
-from seepp.tracking import tracked_run
+from seepp.text.encoders import ClipEncoder, MiniLMEncoder
+from seepp.text.glyph_clip import (
+    GLYPH_CLIP_FILE,
+    UPRIGHT_ANGLE,
+    GlyphClipParams,
+    held_out_glyphs,
+    pretrain_glyph_clip,
+    scene_crops,
+    zero_shot,
+)
 
 
 def main():

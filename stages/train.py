@@ -8,17 +8,18 @@ stages/train.py`); killed and re-run, it resumes from its last checkpoint.
 import os
 from contextlib import nullcontext
 
-from seepp.config import MANIFEST_DIR, load_params
+from seepp.core.errors import run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import VideoParams, load_params
+from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
+from seepp.core.registry import MODELS
+from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import split_name, train_test
-from seepp.errors import run_or_exit
-from seepp.files import write_json
-from seepp.language.encoders import read_spec
-from seepp.tracking import tracked_run
-from seepp.video import MODELS, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
+from seepp.text.encoders import read_spec
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
-from seepp.video.train import VideoParams, loss_curve, train_video
+from seepp.video.train import loss_curve, train_video
 
 
 def main():

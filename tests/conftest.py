@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from seepp.experiments import profiles
 from seepp.sim.world import World
 
 REPO = Path(__file__).resolve().parent.parent
@@ -30,17 +31,10 @@ def world():
     w.close()
 
 
-def _merged(base: dict, overrides: dict) -> dict:
-    out = copy.deepcopy(base)
-    for key, value in overrides.items():
-        out[key] = _merged(out.get(key, {}), value) if isinstance(value, dict) else value
-    return out
-
-
 @pytest.fixture(scope="session")
 def ci_params(default_params) -> dict:
     """params.yaml with the ci profile applied, as `seepp repro --profile ci` does."""
-    return _merged(default_params, yaml.safe_load((REPO / "profiles" / "ci.yaml").read_text()))
+    return profiles.applied(default_params, profiles.overrides("ci", REPO / "profiles"))
 
 
 @pytest.fixture(scope="session")
@@ -48,7 +42,7 @@ def ci_dataset(ci_params, tmp_path_factory) -> Path:
     """The ci profile's dataset (24 videos at 64 px), rendered once per test session:
     the manifests folder."""
     from seepp.data.manifest import build_manifest
-    from seepp.sim.render import render_dataset
+    from seepp.data.render import render_dataset
 
     root = tmp_path_factory.mktemp("ci_data")
     render_dataset(ci_params, root / "raw", workers=2, show_progress=False)
@@ -72,10 +66,12 @@ def ci_video(ci_dataset, ci_params) -> dict:
 @pytest.fixture(scope="session")
 def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
+    from seepp.core.params import OcrParams
+    from seepp.data.keyframes import frame_set
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
     from seepp.ocr.model import OcrReader
-    from seepp.ocr.train import OcrParams, frame_set, train_ocr
+    from seepp.ocr.train import train_ocr
 
     train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)

@@ -6,8 +6,9 @@ import sys
 
 import pytest
 
-from seepp.errors import SeeppError
-from seepp.evaluate.ablation import combinations, experiment_refs, save_run
+from seepp.core.errors import SeeppError
+from seepp.experiments.ablation import combinations, save_run
+from seepp.report.runs import experiment_refs
 
 from .conftest import REPO
 
@@ -59,7 +60,7 @@ def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):
 
 
 def test_the_gate_diffs_against_the_baseline_and_holds_each_floor(tmp_path):
-    from seepp.baseline import check, write_baseline
+    from seepp.experiments.gate import check, write_baseline
 
     def git(*args):
         subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from seepp.errors import SeeppError
-from seepp.evaluate.plan_scores import planned_boards
-from seepp.language.grammar import LETTERS, parse_action
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import LETTERS, parse_action
+from seepp.core.params import VideoParams
+from seepp.evaluation.plan_scores import planned_boards
 from seepp.video.conditioning import Conditioner
 from seepp.video.copy_model import PROPOSALS, crop, wrap
 from seepp.video.data import to_float
@@ -18,7 +19,7 @@ from seepp.video.glyph_prior import GlyphPaster, letter_pixels
 from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.model import build_model
 from seepp.video.scene_state import glyph_ids
-from seepp.video.train import StepVectors, VideoParams, train_video
+from seepp.video.train import StepVectors, model_config, train_video
 
 from .test_video import WordVectors
 
@@ -48,7 +49,7 @@ def test_the_copy_along_the_simulators_geometry_reads_as_the_true_keyframes(ci_v
     fed the simulator's pick, place and turn, rolled out on its own frames for 4 steps."""
     torch.manual_seed(0)
     conditioner = Conditioner("ecsm_copy", WordVectors())
-    model = build_model(copy_params(ci_video["params"]).model_config(conditioner)).eval()
+    model = build_model(model_config(copy_params(ci_video["params"]), conditioner)).eval()
     data = ci_video["data"]
     with torch.no_grad():
         copied = true_rollout(model, data)

@@ -6,10 +6,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from seepp.core.errors import SeeppError
 from seepp.data import schemas
 from seepp.data.manifest import FRAMES_FILE, VIDEOS_FILE, build_manifest
-from seepp.errors import SeeppError
-from seepp.sim.render import INDEX_FILE, render_dataset
+from seepp.data.render import render_dataset
+from seepp.data.schemas import INDEX_FILE
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +108,7 @@ def test_missing_or_corrupt_shard_is_named(dataset, tmp_path):
 
 
 def test_a_failure_mid_render_leaves_nothing_behind(tmp_path, tiny_params, monkeypatch):
-    from seepp.sim import render as render_module
+    from seepp.data import render as render_module
 
     real_run = render_module.run_episode
     calls = []
@@ -127,8 +128,8 @@ def test_a_failure_mid_render_leaves_nothing_behind(tmp_path, tiny_params, monke
 
 
 def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
-    from seepp.config import DataParams
-    from seepp.sim.render import plan_videos
+    from seepp.core.params import DataParams
+    from seepp.data.render import plan_videos
 
     tiny_params["data"]["colors"] = ["red"]
     words = {job.word for job in plan_videos(DataParams.from_params(tiny_params))}
@@ -141,9 +142,9 @@ def test_paper_profile_has_the_papers_split_sizes(default_params):
 
     import yaml
 
-    from seepp.config import DataParams
+    from seepp.core.params import DataParams
     from seepp.data.manifest import assign_splits
-    from seepp.sim.render import plan_videos
+    from seepp.data.render import plan_videos
     from tests.conftest import REPO
 
     params = copy.deepcopy(default_params)

@@ -7,11 +7,17 @@ import sys
 import pytest
 import torch
 
+from seepp.core.errors import SeeppError
 from seepp.data.manifest import read_videos
 from seepp.data.splits import train_test
-from seepp.errors import SeeppError
-from seepp.language.encoders import (GLYPH_CLIP, ClipEncoder, MiniLMEncoder, OneHotEncoder, register_glyph_clip,
-                                     training_concepts)
+from seepp.text.encoders import (
+    GLYPH_CLIP,
+    ClipEncoder,
+    MiniLMEncoder,
+    OneHotEncoder,
+    register_glyph_clip,
+    training_concepts,
+)
 
 
 def test_onehot_gives_an_unseen_letter_a_zero_vector(ci_dataset):
@@ -34,7 +40,7 @@ def test_cache_hits_return_the_same_tensor_without_running_the_encoder(tmp_path)
 
 
 def test_minilm_loads_offline():
-    code = ("from seepp.language.encoders import MiniLMEncoder\n"
+    code = ("from seepp.text.encoders import MiniLMEncoder\n"
             "v = MiniLMEncoder(cache_dir=None).encode(['the purple F', 'the violet F', 'a stock market report'])\n"
             "print(float(v[0] @ v[1]), float(v[0] @ v[2]), float(v.norm(dim=1).min()))\n")
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "TRANSFORMERS_OFFLINE": "1"}
@@ -62,7 +68,8 @@ def test_clip_loads_a_local_checkpoint_through_open_clip(tmp_path):
 
 
 def test_a_tiny_glyph_clip_pretraining_run_learns_and_loads_through_open_clip(tmp_path):
-    from seepp.language.glyph_clip import GLYPH_CLIP_FILE, GlyphClipParams, pretrain_glyph_clip
+    from seepp.core.params import GlyphClipParams
+    from seepp.text.glyph_clip import GLYPH_CLIP_FILE, pretrain_glyph_clip
 
     params = GlyphClipParams(seed=0, steps=40, batch_size=48, learning_rate=2e-3, eval_images=8, pool_size=96,
                              refresh=8)
@@ -76,7 +83,7 @@ def test_glyph_renders_and_scene_crops_carry_their_labels(ci_dataset):
     import numpy as np
 
     from seepp.data.manifest import read_frames
-    from seepp.language.glyph_clip import ALL_COLORS, TRAIN_FONTS, glyph_batch, scene_crops
+    from seepp.text.glyph_clip import ALL_COLORS, TRAIN_FONTS, glyph_batch, scene_crops
 
     images, labels, captions = glyph_batch(6, np.random.default_rng(0), TRAIN_FONTS, tuple(ALL_COLORS), 32)
     assert images.shape == (6, 3, 32, 32) and 0 <= images.min() and images.max() <= 1

@@ -6,15 +6,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from seepp.core.grammar import Obj, parse_action
+from seepp.core.params import VideoParams
 from seepp.data.manifest import read_frames
-from seepp.evaluate.evaluate import evaluate_model, summarize
-from seepp.evaluate.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
-from seepp.evaluate.plan_scores import final_letters, keyframe_counts, percentages, planned_boards
-from seepp.language.grammar import Obj, parse_action
+from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
+from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percentages, planned_boards
+from seepp.evaluation.video import evaluate_model, summarize
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
 from seepp.video.imagine import VideoPredictor
-from seepp.video.train import VideoParams, train_video
+from seepp.video.train import train_video
 
 PLAN = [parse_action(text) for text in (
     "Pick and place the red M on the leftmost quarter of the board",
@@ -135,7 +136,7 @@ def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeyp
     reading only the keyframes among the dense frames, finds each planned letter and color."""
     from types import SimpleNamespace
 
-    import seepp.evaluate.evaluate as evaluation
+    import seepp.evaluation.video as evaluation
 
     test = tiny_ocr["train"][:2]  # videos the tiny OCR reads well: this checks which frames it is shown
     truth = read_sequences(tiny_ocr["frames"], test, "dense").frames.permute(0, 1, 3, 4, 2).numpy()
@@ -157,7 +158,7 @@ def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeyp
 
 
 def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
-    from seepp.evaluate.showcase import showcase_videos, split_rows, write_showcase
+    from seepp.evaluation.showcase import showcase_videos, split_rows, write_showcase
     from seepp.video.imagine import imagine
 
     videos = tiny_csm["train"] + tiny_csm["test"]

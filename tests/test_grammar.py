@@ -1,7 +1,7 @@
 import pytest
 
-from seepp.language import grammar as g
-from seepp.language.grammar import Action, GrammarError, Obj
+from seepp.core import grammar as g
+from seepp.core.grammar import Action, GrammarError, Obj
 
 
 def test_exact_templates():

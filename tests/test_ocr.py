@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,17 +10,18 @@ import torch
 from PIL import Image
 from scipy.ndimage import gaussian_filter
 
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import COLORS, Obj
+from seepp.core.params import OcrParams
+from seepp.core.policy import plan_actions, sample_order
 from seepp.data.frames import decode_frame
-from seepp.errors import SeeppError
-from seepp.language.grammar import COLORS, Obj
+from seepp.data.keyframes import frame_set
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment, gaussian_blur
 from seepp.ocr.evaluate import board_scores, evaluate, inventory_scores
-from seepp.ocr.geometry import object_pixels, slot_pixels
 from seepp.ocr.model import Reading, heat_peaks
-from seepp.ocr.train import OcrParams, frame_set
+from seepp.sim.camera import object_pixels, slot_pixels
 from seepp.sim.episode import run_episode
-from seepp.sim.policy import plan_actions, sample_order
 from seepp.sim.scene import sample_scene
 
 from .conftest import REPO
@@ -139,7 +139,6 @@ def test_bad_ocr_params_are_one_line(ci_params):
     params = {**ci_params, "ocr": {**ci_params["ocr"], "glyph_width": 0}}
     with pytest.raises(SeeppError, match="ocr.glyph_width"):
         OcrParams.from_params(params)
-    assert replace(OcrParams.from_params(ci_params), epochs=1).epochs == 1
 
 
 def _seepp(*args, cwd=REPO):

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from seepp.language.grammar import COLORS, Action, Obj, task_text
-from seepp.language.plan_eval import correct_actions, ground, is_valid
-from seepp.sim.policy import plan_actions, sample_order
+from seepp.core.grammar import COLORS, Action, Obj, task_text
+from seepp.core.policy import plan_actions, sample_order
+from seepp.evaluation.planner import correct_actions, ground, is_valid
 from seepp.sim.scene import sample_scene
 from tests.conftest import REPO
 
@@ -53,8 +53,8 @@ def synthetic_videos(n, seed=0):
 
 
 def test_recoloring_permutes_colors_consistently():
-    from seepp.language.grammar import parse_planner_sequence
-    from seepp.language.planner import training_texts
+    from seepp.core.grammar import parse_planner_sequence
+    from seepp.planner.corpus import training_texts
 
     video = synthetic_videos(1)[0]
     texts = training_texts([video], scene_aware=True, augment_orders=False, recolorings=3, seed=1)
@@ -68,7 +68,8 @@ def test_recoloring_permutes_colors_consistently():
 
 
 def test_tokenizer_spells_words_and_knows_every_letter():
-    from seepp.language.planner import train_tokenizer, training_texts
+    from seepp.planner.corpus import training_texts
+    from seepp.planner.train import train_tokenizer
 
     tokenizer = train_tokenizer(training_texts(synthetic_videos(3), scene_aware=False, augment_orders=False))
     assert tokenizer.tokenize("Spell the word MATE [SEP] Pick and place [ARG1] purple F") == [
@@ -80,7 +81,9 @@ def test_tokenizer_spells_words_and_knows_every_letter():
 
 @pytest.fixture(scope="module")
 def tiny_planner(tmp_path_factory):
-    from seepp.language.planner import Planner, PlannerParams, train_planner
+    from seepp.core.params import PlannerParams
+    from seepp.planner.decoding import Planner
+    from seepp.planner.train import train_planner
 
     videos = synthetic_videos(40)
     params = PlannerParams(base_model=None, scene_aware=True, augment_orders=True, recolorings=0,
@@ -114,7 +117,7 @@ def test_constrained_decoding_only_writes_valid_plans(tiny_planner):
 
 
 def test_valid_next_actions_extend_the_placed_run():
-    from seepp.language.planner import valid_next_actions
+    from seepp.planner.decoding import valid_next_actions
 
     scene = [M, A, T, E, Obj("blue", "T"), Obj("green", "Z")]
     first = valid_next_actions("MATE", [None] * 4, scene)
@@ -180,7 +183,7 @@ def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
 def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
     from mlflow.tracking import MlflowClient
 
-    from seepp.tracking import EXPERIMENT, repo_root, tracked_run
+    from seepp.core.tracking import EXPERIMENT, repo_root, tracked_run
 
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
@@ -202,8 +205,10 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
     """planner.base_model as a local folder goes through from_pretrained, as gpt2-medium would."""
     from dataclasses import replace
 
+    from seepp.core.params import PlannerParams
     from seepp.data.manifest import video_objects
-    from seepp.language.planner import Planner, PlannerParams, train_planner
+    from seepp.planner.decoding import Planner
+    from seepp.planner.train import train_planner
 
     planner, videos, _ = tiny_planner
     params = PlannerParams(base_model=planner.model.name_or_path, scene_aware=True,
@@ -213,7 +218,7 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
     tuned = Planner(tmp_path / "tuned")
     assert tuned.model.config.n_layer == planner.model.config.n_layer  # the base's architecture, not n_layer=1
     assert tuned.plan(videos[0]["word"], video_objects(videos[0]))[0] is not None
-    from seepp.errors import SeeppError
+    from seepp.core.errors import SeeppError
 
     with pytest.raises(SeeppError, match="cannot be loaded here"):
         train_planner(videos, replace(params, base_model=str(tmp_path / "no-such-model")), tmp_path / "x",

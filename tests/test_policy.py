@@ -1,7 +1,7 @@
 import numpy as np
 
-from seepp.language.grammar import Obj, execute_plan
-from seepp.sim.policy import plan_actions, sample_order, valid_orders
+from seepp.core.grammar import Obj, execute_plan
+from seepp.core.policy import plan_actions, sample_order, valid_orders
 
 
 def test_valid_orders_are_exactly_the_contiguous_ones():

@@ -11,8 +11,17 @@ import pyarrow.parquet as pq
 import yaml
 from PIL import Image
 
-from seepp.evaluate.report import (PAPER_TABLE_II, Run, gallery_html, gather_runs, keyframe_figure, table_one,
-                                  table_two, tables_markdown, write_report)
+from seepp.report.report import (
+    PAPER_TABLE_II,
+    Run,
+    gallery_html,
+    gather_runs,
+    keyframe_figure,
+    table_one,
+    table_two,
+    tables_markdown,
+    write_report,
+)
 
 VIDEO = {
     "model": "ecsm", "split": "random", "mode": "keyframe", "test_videos": 2, "samples": 2,
@@ -116,11 +125,11 @@ def _run_folder(folder, video, params, showcase=("v00001",), tile=8):
 
 
 def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(tmp_path, monkeypatch):
-    import seepp.viz
+    import seepp.data.viz
 
     drawn = []
-    draw = seepp.viz.labelled_rows
-    monkeypatch.setattr(seepp.viz, "labelled_rows",
+    draw = seepp.data.viz.labelled_rows
+    monkeypatch.setattr(seepp.data.viz, "labelled_rows",
                         lambda rows, lines: drawn.append((rows, lines)) or draw(rows, lines))
     subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
     _run_folder(tmp_path, VIDEO, PARAMS, showcase=("v00001", "v00002"))
@@ -177,7 +186,7 @@ def test_an_experiment_only_in_git_has_its_gallery_images_written_beside_the_pag
 def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
     """video.copy is ecsm_copy's alone: a CSM run saved before it existed still shares the tables,
     while two ecsm_copy runs of other copy params do not."""
-    from seepp.evaluate.report import _shared_params
+    from seepp.report.report import _shared_params
 
     old = yaml.safe_dump({"model": "csm", "split": "unseen", "video": {"nf": 8, "mode": "keyframe"}})
     workspace = {"model": "ecsm_copy", "split": "random", "video": {"nf": 8, "mode": "keyframe", "copy": {"width": 16}}}

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy.ndimage import binary_dilation
 
-from seepp.config import DataParams, RenderParams
-from seepp.language.grammar import COLORS, N_SLOTS
-from seepp.sim import render as render_module
+from seepp.core.grammar import COLORS, N_SLOTS
+from seepp.core.params import DataParams, RenderParams
+from seepp.core.policy import plan_actions, sample_order
+from seepp.data import render as render_module
+from seepp.data.render import VideoJob, render_video
 from seepp.sim.episode import EpisodeFailed, board_state, run_episode
-from seepp.sim.policy import plan_actions, sample_order
-from seepp.sim.render import VideoJob, render_video
 from seepp.sim.scene import Placement, Scene, board_footprint, footprint, sample_scene
 from seepp.sim.world import Pose2D
 

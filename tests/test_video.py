@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 import torch
 
-from seepp.errors import SeeppError
-from seepp.language.encoders import OneHotEncoder
-from seepp.language.grammar import CSMLabel, parse_action
-from seepp.video import MODELS
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import CSMLabel, parse_action
+from seepp.core.params import VideoParams
+from seepp.core.registry import MODELS
+from seepp.text.encoders import OneHotEncoder
 from seepp.video.conditioning import Conditioner, constituent_phrases
 from seepp.video.data import read_sequences, to_float
 from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.model import VideoModel, build_model
-from seepp.video.train import CopySupervision, StepVectors, VideoParams, train_video
+from seepp.video.train import CopySupervision, StepVectors, model_config, train_video
 
 from .conftest import REPO
 
@@ -61,7 +62,7 @@ def test_each_model_overfits_one_batch(ci_video, kind):
     torch.manual_seed(0)
     conditioner = conditioner_for(kind, ci_video["train"])
     params = tiny(ci_video["params"], kind)
-    model = build_model(params.model_config(conditioner))
+    model = build_model(model_config(params, conditioner))
     data = ci_video["data"]
     videos = torch.arange(4)
     frames, vectors = to_float(data.frames[videos]), StepVectors(conditioner, data)(videos)
@@ -89,7 +90,7 @@ def test_csm_zero_vector_for_an_unseen_letter_reaches_the_model(ci_video):
     vectors = conditioner.vectors(conditioner.texts("", [known, unseen]))
     assert vectors[1, 1].abs().sum() == 0 and vectors[0, 1].sum() == 1  # the object role
     assert torch.equal(vectors[0, [0, 2, 3]], vectors[1, [0, 2, 3]])
-    model = VideoModel(tiny(ci_video["params"], "csm").model_config(conditioner)).eval()
+    model = VideoModel(model_config(tiny(ci_video["params"], "csm"), conditioner)).eval()
     features = torch.randn(2, model.config.g_dim)
     gated = model.concepts.gates(vectors)
     assert gated[1, 1].abs().sum() == 0  # no slot opens for the unseen concept
@@ -110,7 +111,7 @@ def test_ecsm_phrases_follow_the_instruction():
 @pytest.fixture(scope="module")
 def trained(ci_video, tmp_path_factory, monkeypatch_module):
     """A tiny CSM and a tiny SVG-LP trained by the stage's loop, the CSM one tracked in MLflow."""
-    from seepp.tracking import tracked_run
+    from seepp.core.tracking import tracked_run
 
     root = tmp_path_factory.mktemp("video")
     monkeypatch_module.setenv("SEEPP_MLFLOW_URI", f"sqlite:///{root / 'mlflow.db'}")
@@ -285,7 +286,8 @@ from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
-from seepp.video.train import VideoParams, train_video
+from seepp.video.train import train_video
+from seepp.core.params import VideoParams
 manifests, out = Path(sys.argv[1]), Path(sys.argv[2])
 def merged(base, overrides):
     out = dict(base)

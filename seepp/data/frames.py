@@ -11,7 +11,7 @@ import io
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from seepp.errors import SeeppError
+from seepp.core.errors import SeeppError
 
 MODEL_SIZE = 64
 

@@ -18,19 +18,18 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from seepp.config import DataParams
+from seepp.core.errors import SeeppError
+from seepp.core.files import file_sha256
+from seepp.core.grammar import Obj
+from seepp.core.params import DataParams
 from seepp.data import schemas
-from seepp.errors import SeeppError
-from seepp.files import file_sha256
-from seepp.language.grammar import Obj
-from seepp.sim.render import INDEX_FILE
 
 VIDEOS_FILE, FRAMES_FILE = "videos.parquet", "frames.parquet"
 _SPLIT_SALT = 2
 
 
 def _shard_paths(raw_dir: Path) -> tuple[dict, list[tuple[Path, Path]]]:
-    index_path = raw_dir / INDEX_FILE
+    index_path = raw_dir / schemas.INDEX_FILE
     try:
         index = json.loads(index_path.read_text())
     except FileNotFoundError:

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from seepp.errors import SeeppError
+from seepp.core.errors import SeeppError
+
+INDEX_FILE = "index.json"  # data/raw's table of contents: the shards, their videos, their hashes
 
 OBJECT = pa.struct([("letter", pa.string()), ("color", pa.string()),
                     ("x", pa.float64()), ("y", pa.float64()), ("yaw", pa.float64())])

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from seepp.config import SPLITS
-from seepp.errors import SeeppError
+from seepp.core.errors import SeeppError
+from seepp.core.registry import SPLITS
 
 
 def split_name(params: dict) -> str:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from seepp.errors import SeeppError
-from seepp.language.grammar import LETTERS, WORD_LENGTH
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import LETTERS, WORD_LENGTH
 
 PACKAGE_PREFIX = "english-words:"
 

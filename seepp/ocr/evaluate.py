@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from seepp.language.grammar import SLOTS, Obj
+from seepp.core.grammar import SLOTS, Obj
+from seepp.core.numbers import percent
+from seepp.data.keyframes import FrameSet
+from seepp.nn.crops import images_to_tensor
 from seepp.ocr.augment import gaussian_blur
-from seepp.ocr.model import OcrReader, Reading, images_to_tensor
-from seepp.ocr.train import FrameSet
-
-
-def _percent(hits, total) -> float:
-    return round(100.0 * float(hits) / float(total), 2) if total else 0.0
+from seepp.ocr.model import OcrReader, Reading
 
 
 def _truth(board: list[dict]) -> list[Obj | None]:
@@ -30,13 +28,13 @@ def board_scores(readings: list[Reading], boards: list[list[dict]]) -> dict:
 
     def scores(selected):
         letter, color = selected[:, 2], selected[:, 3]
-        return {"slots": len(selected), "letter": _percent(letter.sum(), len(selected)),
-                "color": _percent(color.sum(), len(selected)), "both": _percent((letter & color).sum(), len(selected))}
+        return {"slots": len(selected), "letter": percent(letter.sum(), len(selected)),
+                "color": percent(color.sum(), len(selected)), "both": percent((letter & color).sum(), len(selected))}
 
     return {"all_slots": scores(rows),
             "per_slot": {name.replace(" ", "_"): scores(rows[rows[:, 0] == k]) for k, name in enumerate(SLOTS)},
             "occupied_slots": scores(rows[rows[:, 1] == 1]),
-            "empty_slots_read_empty": _percent((rows[rows[:, 1] == 0][:, 2]).sum(), int((rows[:, 1] == 0).sum()))}
+            "empty_slots_read_empty": percent((rows[rows[:, 1] == 0][:, 2]).sum(), int((rows[:, 1] == 0).sum()))}
 
 
 def inventory_scores(readings: list[Reading], scenes: list[list[Obj]]) -> dict:
@@ -50,7 +48,7 @@ def inventory_scores(readings: list[Reading], scenes: list[list[Obj]]) -> dict:
         n_true += len(true)
     precision, recall = true_pos / max(1, n_read), true_pos / max(1, n_true)
     f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {"frames": len(readings), "exact_match": _percent(exact, len(readings)),
+    return {"frames": len(readings), "exact_match": percent(exact, len(readings)),
             "precision": round(100 * precision, 2), "recall": round(100 * recall, 2), "f1": round(100 * f1, 2)}
 
 

@@ -21,17 +21,17 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import COLORS, LETTERS, N_SLOTS, Obj
+from seepp.core.paths import OCR_DIR
 from seepp.data.frames import MODEL_SIZE
-from seepp.errors import SeeppError
-from seepp.language.grammar import COLORS, LETTERS, N_SLOTS, Obj
-from seepp.ocr import OCR_DIR
+from seepp.nn.crops import crops_at, images_to_tensor
 
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
 N_LETTER_CLASSES, N_COLOR_CLASSES = len(LETTERS) + 1, len(COLORS) + 1
 OBJECTS = tuple(Obj(color, letter) for letter in LETTERS for color in COLORS)
 CELL = 4  # pixels per cell of the locator's maps
 CELLS = MODEL_SIZE // CELL
-CROP = 16  # pixels on a side of what the glyph reader sees
 CHECKPOINT = "ocr.pt"
 
 
@@ -67,25 +67,6 @@ class GlyphReader(nn.Module):
     def forward(self, crops: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         features = self.trunk(crops - 0.5)
         return self.letter(features), self.color(features)
-
-
-def crops_at(images: torch.Tensor, centres: torch.Tensor, angles: torch.Tensor | None = None) -> torch.Tensor:
-    """images [B, 3, 64, 64], centres [B, K, 2] (row, column in pixels) -> [B*K, 3, 16, 16];
-    `angles` [B, K] (radians) turns each crop's window about its centre (training only)."""
-    batch, k = centres.shape[:2]
-    offsets = torch.arange(CROP, dtype=images.dtype, device=images.device) - (CROP - 1) / 2
-    dy, dx = offsets[:, None], offsets[None, :]  # [16, 1], [1, 16]
-    if angles is None:
-        rows, cols = centres[..., 0, None, None] + dy, centres[..., 1, None, None] + dx
-    else:
-        cos, sin = angles.cos()[..., None, None], angles.sin()[..., None, None]
-        rows = centres[..., 0, None, None] + dy * cos - dx * sin
-        cols = centres[..., 1, None, None] + dy * sin + dx * cos
-    to_unit = lambda p: (p + 0.5) / MODEL_SIZE * 2 - 1  # noqa: E731 (grid_sample's [-1, 1], align_corners=False)
-    grid = torch.stack(torch.broadcast_tensors(to_unit(cols), to_unit(rows)), dim=-1)  # [B, K, 16, 16, (x, y)]
-    source = images[:, None].expand(batch, k, *images.shape[1:]).reshape(batch * k, *images.shape[1:])
-    return F.grid_sample(source, grid.reshape(batch * k, CROP, CROP, 2), mode="bilinear",
-                         padding_mode="border", align_corners=False)
 
 
 def cell_centres() -> torch.Tensor:
@@ -167,11 +148,6 @@ def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
         readings.append(Reading(tuple(board[b * N_SLOTS:(b + 1) * N_SLOTS]), tuple(sorted({o for o in found if o})),
                                 tuple(confidence[b * N_SLOTS:(b + 1) * N_SLOTS])))
     return readings
-
-
-def images_to_tensor(frames: np.ndarray) -> torch.Tensor:
-    """[n, 64, 64, 3] uint8 -> [n, 3, 64, 64] float in [0, 1]."""
-    return torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2).float().div_(255.0)
 
 
 def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:

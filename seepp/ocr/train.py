@@ -3,95 +3,19 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 import torch
 from torch.nn import functional as F
 
-from seepp import training
-from seepp.config import require, section
-from seepp.data.frames import MODEL_SIZE, decode_frames
-from seepp.data.manifest import video_objects
-from seepp.errors import SeeppError
-from seepp.language.grammar import COLORS, LETTERS, N_SLOTS, Obj
+from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.core.params import OcrParams
+from seepp.data.keyframes import FrameSet
+from seepp.nn import training
+from seepp.nn.crops import crops_at, images_to_tensor
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment
-from seepp.ocr.geometry import object_pixels, slot_pixels
-
-
-@dataclass(frozen=True)
-class OcrParams:
-    seed: int
-    locator_width: int
-    glyph_width: int
-    hidden: int
-    epochs: int
-    batch_size: int
-    learning_rate: float
-    blur_max: float
-    noise_max: float
-    eval_blur_sigmas: tuple[float, ...]
-
-    @classmethod
-    def from_params(cls, params: dict) -> OcrParams:
-        ocr = section(params, "ocr")
-        sigmas = require(ocr, "eval_blur_sigmas", list, "ocr")
-        if not all(isinstance(s, (int, float)) and 0 < s <= 5 for s in sigmas):
-            raise SeeppError(f"params: ocr.eval_blur_sigmas must be pixels in (0, 5], got {sigmas!r}")
-        sizes = ("locator_width", "glyph_width", "hidden", "epochs", "batch_size")
-        values = {name: require(ocr, name, int, "ocr") for name in sizes}
-        values |= {name: require(ocr, name, float, "ocr") for name in ("learning_rate", "blur_max", "noise_max")}
-        for name in sizes:
-            if values[name] < 1:
-                raise SeeppError(f"params: ocr.{name} must be positive, got {values[name]}")
-        if values["learning_rate"] <= 0:
-            raise SeeppError(f"params: ocr.learning_rate must be positive, got {values['learning_rate']}")
-        return cls(seed=require(params, "seed", int, "top level"),
-                   eval_blur_sigmas=tuple(float(s) for s in sigmas), **values)
-
-
-@dataclass
-class FrameSet:
-    """Decoded frames with their ground truth."""
-
-    images: np.ndarray  # [n, 64, 64, 3] uint8
-    boards: list[list[dict]]  # the manifests' board column
-    scenes: list[list[Obj]]  # the objects of each frame's video
-    keyframe: np.ndarray  # [n] bool: the arm is home and every letter is where the manifests say
-    slot_pixels: np.ndarray  # [n, 4, 2]: where the board's slots are (training targets only)
-    off_board: list[list[tuple[Obj, float, float]]]  # keyframes: the letters not yet placed, and where
-
-    def __len__(self) -> int:
-        return len(self.images)
-
-
-def frame_set(frames: pa.Table, videos: list[dict], keyframes_only: bool = False) -> FrameSet:
-    """The frames of `videos` (manifest rows), all of them or the keyframes only."""
-    if not videos:
-        raise SeeppError("no videos to read frames from (is the split's side empty?)")
-    mask = pc.is_in(frames["video_id"], pa.array([v["video_id"] for v in videos]))
-    if keyframes_only:
-        mask = pc.and_(mask, pc.is_valid(frames["keyframe_index"]))
-    chosen = frames.filter(mask)
-    by_id = {v["video_id"]: v for v in videos}
-    ids, boards = chosen["video_id"].to_pylist(), chosen["board"].to_pylist()
-    keyframe = np.array([k is not None for k in chosen["keyframe_index"].to_pylist()])
-    scenes, off_board = [], []
-    for vid, board, is_key in zip(ids, boards, keyframe):
-        video = by_id[vid]
-        objects = video_objects(video)
-        placed = {(c["color"], c["letter"]) for c in board if c["letter"] is not None}
-        where = object_pixels(video["objects"], MODEL_SIZE)
-        scenes.append(objects)
-        off_board.append([(obj, float(r), float(c)) for obj, (r, c) in zip(objects, where)
-                          if is_key and (obj.color, obj.letter) not in placed])
-    slots = {vid: slot_pixels(by_id[vid]["board_pose"], MODEL_SIZE) for vid in set(ids)}
-    return FrameSet(decode_frames(chosen["image_png"].to_pylist()), boards, scenes, keyframe,
-                    np.stack([slots[vid] for vid in ids]).reshape(-1, N_SLOTS, 2), off_board)
 
 
 def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
@@ -147,7 +71,7 @@ def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str
     jitter = (torch.rand(targets["centres"].shape, generator=generator) * 2 - 1) * jitter_px
     angles = torch.rand(targets["centres"].shape[:2], generator=generator) * 2 * math.pi
     angles[:, :N_SLOTS] = (angles[:, :N_SLOTS] / math.pi - 1) * 0.1
-    crops = ocr_model.crops_at(images, targets["centres"] + jitter.to(images.device), angles.to(images.device))
+    crops = crops_at(images, targets["centres"] + jitter.to(images.device), angles.to(images.device))
     letter_logits, color_logits = net.glyphs(crops[valid])
     parts["letter"] = F.cross_entropy(letter_logits, targets["letters"].flatten()[valid])
     parts["color"] = F.cross_entropy(color_logits, targets["colors"].flatten()[valid])
@@ -158,11 +82,11 @@ def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str
 def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_progress: bool = True) -> dict:
     """Train on `data` (augmented per batch, on the CPU) and save to out_dir/ocr.pt. The
     network trains on CUDA where torch sees a GPU."""
-    from seepp.progress import progress_bar
+    from seepp.core.progress import progress_bar
 
     torch.manual_seed(params.seed)
     generator = torch.Generator().manual_seed(params.seed)
-    images = ocr_model.images_to_tensor(data.images)
+    images = images_to_tensor(data.images)
     targets = _targets(data)
     device = training.device()
     net = ocr_model.OcrNet(params.locator_width, params.glyph_width, params.hidden).to(device)

@@ -1,0 +1,2 @@
+"""The simulated world (the only layer that imports pybullet): the table, the board, the
+letters, the arm, the camera."""

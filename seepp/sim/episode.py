@@ -14,10 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from seepp.language.grammar import N_SLOTS, Action, Obj, apply_action, board_word
+from seepp.core.grammar import N_SLOTS, Action, Obj, apply_action, board_word
 from seepp.sim.scene import Scene, board_footprint
 from seepp.sim.world import (
-    BOARD_SIZE, HOVER_Z, LETTER_THICKNESS, PANDA_HOME, SLOT_PITCH, World, slot_center,
+    BOARD_SIZE,
+    HOVER_Z,
+    LETTER_THICKNESS,
+    PANDA_HOME,
+    SLOT_PITCH,
+    World,
+    slot_center,
 )
 
 GRASP_TOLERANCE = 0.01  # the suction cup must touch within 1 cm of the letter's centre

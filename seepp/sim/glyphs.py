@@ -17,6 +17,8 @@ from matplotlib.font_manager import FontProperties
 from matplotlib.textpath import TextPath
 from shapely.geometry import Polygon
 
+from seepp.core.files import atomic_path
+
 FONT = FontProperties(family="DejaVu Sans", weight="bold")
 
 
@@ -61,8 +63,6 @@ def glyph_mesh_path(letter: str, height: float, thickness: float, cache_dir: Pat
         parts = [trimesh.creation.extrude_polygon(p, thickness) for p in glyph_outline(letter, height).geoms]
         mesh = trimesh.util.concatenate(parts)
         mesh.unmerge_vertices()  # a vertex per face corner: flat shading, crisp letter edges
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=True))
-        os.replace(tmp, path)  # atomic: parallel workers may race to write the same glyph
+        with atomic_path(path) as tmp:  # parallel workers may race to write the same glyph
+            tmp.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=True))
     return path

@@ -11,11 +11,17 @@ import shapely
 from shapely.affinity import rotate, translate
 from shapely.geometry import box
 
-from seepp.errors import SeeppError
-from seepp.language.grammar import LETTERS, Obj
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import LETTERS, Obj
 from seepp.sim.glyphs import glyph_outline
 from seepp.sim.world import (
-    BOARD_CENTER, BOARD_SIZE, LETTER_HEIGHT, SCATTER_X, SCATTER_Y, Pose2D, board_yaw,
+    BOARD_CENTER,
+    BOARD_SIZE,
+    LETTER_HEIGHT,
+    SCATTER_X,
+    SCATTER_Y,
+    Pose2D,
+    board_yaw,
 )
 
 N_DISTRACTORS = 2

@@ -43,7 +43,8 @@ with _c_output_silenced():
 import pybullet_data  # noqa: E402
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
-from seepp.language.grammar import N_SLOTS, Obj  # noqa: E402
+from seepp.core.grammar import N_SLOTS, Obj  # noqa: E402
+from seepp.core.palette import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA  # noqa: E402
 from seepp.sim.glyphs import glyph_mesh_path  # noqa: E402
 
 # Geometry, metres. The board sits next to the robot, the letters in front of it.
@@ -56,17 +57,6 @@ SCATTER_X = (0.50, 0.72)  # where off-board letter centres may lie
 SCATTER_Y = (-0.31, 0.31)
 HOVER_Z = 0.22
 
-RGB = {
-    "red": (0.90, 0.10, 0.10),
-    "green": (0.10, 0.72, 0.20),
-    "blue": (0.15, 0.30, 0.95),
-    "yellow": (0.98, 0.85, 0.10),
-    "purple": (0.60, 0.20, 0.80),
-    "orange": (1.00, 0.50, 0.05),
-}
-TABLE_RGBA = (0.82, 0.71, 0.55, 1.0)
-BOARD_RGBA = (0.20, 0.22, 0.25, 1.0)
-SLOT_LINE_RGBA = (0.55, 0.57, 0.60, 1.0)
 
 # Near-top-down camera, image "up" toward the robot, so the board reads left to right.
 CAMERA_EYE = (0.78, 0.0, 1.40)

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import torch
 
-from seepp.errors import SeeppError
-from seepp.language.encoders import OneHotEncoder, TextEncoder, load_encoder, training_concepts
-from seepp.language.grammar import BOARD, COLORS, LETTERS, SLOTS, VERB, CSMLabel, Obj
-from seepp.video import MODELS
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import BOARD, COLORS, LETTERS, SLOTS, VERB, CSMLabel, Obj
+from seepp.core.registry import MODELS
+from seepp.text.encoders import OneHotEncoder, TextEncoder, load_encoder, training_concepts
 from seepp.video.concepts import ROLES
 
 _RELATION_TEXT = {**{s.replace(" ", "_"): f"on the {s} of" for s in SLOTS},

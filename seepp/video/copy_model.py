@@ -8,7 +8,7 @@ reference), one step is:
 
 1. **See.** A small U-Net over o_{t-1} (with coordinate channels) gives a 32x32 feature
    map F. Per cell, heads say whether a letter is centred there (and its sub-cell offset)
-   and where each of the 4 board slots is. The letters found (objectness peaks) are read
+   and where each of the 4 board slots is. The letters found (the peaks of step 2's score) are read
    by a glyph reader on 16x16 crops: letter, color, and the angle the letter lies at (a
    distribution over 36 bins, so a letter that looks the same turned by half a turn can
    say both).
@@ -45,7 +45,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from seepp.language.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.video.concepts import ConceptSlots
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState

@@ -13,10 +13,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import torch
 
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import CSMLabel
+from seepp.core.registry import MODES
 from seepp.data.frames import decode_frames
-from seepp.errors import SeeppError
-from seepp.language.grammar import CSMLabel
-from seepp.video import MODES
 
 
 @dataclass

@@ -18,10 +18,10 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw, ImageFont
 
-from seepp.language.glyph_clip import FONT_DIR, TRAIN_FONTS
-from seepp.language.grammar import COLORS, LETTERS
-from seepp.ocr.geometry import object_pixels
+from seepp.core.grammar import COLORS, LETTERS
+from seepp.sim.camera import object_pixels
 from seepp.sim.world import LETTER_HEIGHT, RGB
+from seepp.text.glyph_clip import FONT_DIR, TRAIN_FONTS
 
 SPRITE = 17  # pixels (64 px frames): room for a W at any angle
 ANGLES = 24

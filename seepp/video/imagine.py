@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from seepp import training
-from seepp.errors import SeeppError
-from seepp.language.grammar import WORD_LENGTH, Action, CSMLabel
-from seepp.video import CHECKPOINT, MODELS, VIDEO_DIR
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import WORD_LENGTH, Action, CSMLabel
+from seepp.core.paths import VIDEO_CHECKPOINT, VIDEO_DIR
+from seepp.core.registry import MODELS
+from seepp.nn import training
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import to_float, to_uint8
 from seepp.video.model import VideoConfig, build_model
@@ -23,7 +24,7 @@ class VideoPredictor:
     """A trained video model and its conditioner, loaded from models/video."""
 
     def __init__(self, model_dir: Path = VIDEO_DIR):
-        path = Path(model_dir) / CHECKPOINT
+        path = Path(model_dir) / VIDEO_CHECKPOINT
         if not path.is_file():
             raise SeeppError(f"no video model at {path}: train one with `dvc repro train`")
         state = torch.load(path, weights_only=True, map_location="cpu")

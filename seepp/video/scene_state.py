@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from seepp.language.grammar import BOARD, COLORS, LETTERS, N_SLOTS, SLOTS, Action, CSMLabel, Obj, apply_action
-from seepp.ocr.geometry import object_pixels, slot_pixels
+from seepp.core.grammar import BOARD, COLORS, LETTERS, N_SLOTS, SLOTS, Action, CSMLabel, Obj, apply_action
+from seepp.sim.camera import object_pixels, slot_pixels
 
-N_OBJECTS = 6
 RELATIONS = tuple(s.replace(" ", "_") for s in SLOTS) + ("left_of", "right_of")  # what a step's relation names
 _AXIS = 0.03  # metres along a letter's reading direction, to find its angle in the image
 

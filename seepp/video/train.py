@@ -23,16 +23,18 @@ import shutil
 import tempfile
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import torch
 import torch.distributed as dist
 
-from seepp import training
-from seepp.config import require, section
-from seepp.errors import SeeppError
-from seepp.video import CHECKPOINT, KEYFRAME_ONLY, MODELS, MODES, RESUME_DIR
+from seepp.core.errors import SeeppError
+from seepp.core.files import atomic_path
+from seepp.core.grammar import N_SLOTS
+from seepp.core.params import VideoParams
+from seepp.core.paths import RESUME_DIR, VIDEO_CHECKPOINT
+from seepp.nn import training
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import Sequences, to_float, to_uint8
 from seepp.video.imagine import rollout
@@ -41,87 +43,17 @@ from seepp.video.model import VideoConfig, build_model, parameter_count
 RESUME_FILE = "last.pt"
 
 
-@dataclass(frozen=True)
-class CopyParams:
-    """ecsm_copy's own options (params.yaml `video.copy`); the paper's four ignore them."""
-
-    width: int  # the trunk's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
-    epochs: int  # ecsm_copy's epochs, in place of video.epochs (its step costs more, and it needs fewer)
-    pasted_letters: int  # font-rendered letters pasted on the table of each training video: the shape prior
-    locate_weight: float  # its finders' losses (where each letter, slot and relation is) beside the pixel loss
-
-    @classmethod
-    def from_params(cls, video: dict) -> CopyParams:
-        values = section(video, "copy")
-        unknown = sorted(set(values) - set(cls.__dataclass_fields__))
-        if unknown:
-            raise SeeppError(f"params: unknown video.copy keys {unknown}; known: {', '.join(cls.__dataclass_fields__)}")
-        ints = {name: require(values, name, int, "video.copy") for name in ("width", "epochs", "pasted_letters")}
-        weight = require(values, "locate_weight", float, "video.copy")
-        if ints["width"] < 1 or ints["epochs"] < 1 or ints["pasted_letters"] < 0 or weight < 0:
-            raise SeeppError("params: video.copy width and epochs must be positive, pasted_letters and "
-                             "locate_weight >= 0")
-        return cls(**ints, locate_weight=weight)
-
-
-@dataclass(frozen=True)
-class VideoParams:
-    model: str
-    seed: int
-    mode: str
-    g_dim: int
-    z_dim: int
-    rnn_size: int
-    predictor_layers: int
-    prior_layers: int
-    nf: int
-    n_slots: int  # ECSM's slots (CSM has one per concept of its dictionary)
-    slot_dim: int
-    concept_dim: int
-    beta: float
-    learning_rate: float
-    beta1: float
-    batch_size: int  # the global batch, over all processes
-    epochs: int
-    checkpoint_every: int  # steps
-    copy: CopyParams
-
-    @property
-    def run_epochs(self) -> int:
-        return self.copy.epochs if self.model == "ecsm_copy" else self.epochs
-
-    @classmethod
-    def from_params(cls, params: dict) -> VideoParams:
-        model = params.get("model")
-        if model not in MODELS:
-            raise SeeppError(f"params: model must be one of {', '.join(MODELS)}, got {model!r}")
-        video = section(params, "video")
-        mode = require(video, "mode", str, "video")
-        if mode not in MODES:
-            raise SeeppError(f"params: video.mode must be one of {', '.join(MODES)}, got {mode!r}")
-        ints = {name: require(video, name, int, "video") for name in (
-            "g_dim", "z_dim", "rnn_size", "predictor_layers", "prior_layers", "nf", "n_slots", "slot_dim",
-            "concept_dim", "batch_size", "epochs", "checkpoint_every")}
-        if min(ints.values()) < 1:
-            raise SeeppError("params: video sizes, batch_size, epochs and checkpoint_every must be positive")
-        floats = {name: require(video, name, float, "video") for name in ("beta", "learning_rate", "beta1")}
-        if floats["learning_rate"] <= 0 or floats["beta"] < 0 or not 0 <= floats["beta1"] < 1:
-            raise SeeppError("params: video.learning_rate must be positive, beta >= 0, 0 <= beta1 < 1")
-        if model in KEYFRAME_ONLY and mode != "keyframe":
-            raise SeeppError(f"params: {model} imagines keyframes only (video.mode: keyframe), got {mode!r}")
-        return cls(model=model, seed=require(params, "seed", int, "top level"), mode=mode, **ints, **floats,
-                   copy=CopyParams.from_params(video))
-
-    def model_config(self, conditioner: Conditioner) -> VideoConfig:
-        language = conditioner.dim > 0
-        copy = self.model == "ecsm_copy"
-        return VideoConfig(
-            kind=self.model, g_dim=self.g_dim, z_dim=self.z_dim, rnn_size=self.rnn_size,
-            predictor_layers=self.predictor_layers, prior_layers=self.prior_layers,
-            nf=self.copy.width if copy else self.nf, beta=self.beta, vector_dim=conditioner.dim,
-            n_slots=(conditioner.dim if self.model == "csm" else self.n_slots) if language else 0,
-            slot_dim=self.slot_dim if language else 0, concept_dim=self.concept_dim if language else 0,
-            locate_weight=self.copy.locate_weight if copy else 0.0)
+def model_config(params: VideoParams, conditioner: Conditioner) -> VideoConfig:
+    """The network's shape: the params' sizes, and what the conditioner feeds it."""
+    language = conditioner.dim > 0
+    copy = params.model == "ecsm_copy"
+    return VideoConfig(
+        kind=params.model, g_dim=params.g_dim, z_dim=params.z_dim, rnn_size=params.rnn_size,
+        predictor_layers=params.predictor_layers, prior_layers=params.prior_layers,
+        nf=params.copy.width if copy else params.nf, beta=params.beta, vector_dim=conditioner.dim,
+        n_slots=(conditioner.dim if params.model == "csm" else params.n_slots) if language else 0,
+        slot_dim=params.slot_dim if language else 0, concept_dim=params.concept_dim if language else 0,
+        locate_weight=params.copy.locate_weight if copy else 0.0)
 
 
 class StepVectors:
@@ -161,17 +93,26 @@ def distributed():
         dist.destroy_process_group()
 
 
+def code_digest() -> str:
+    """The package's source, hashed: a checkpoint written by other code is never resumed."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
 def run_key(params: VideoParams, conditioner: Conditioner, data: Sequences) -> str:
-    digest = hashlib.sha256(json.dumps([asdict(params), conditioner.spec(), data.video_ids], sort_keys=True).encode())
+    """What a resumable checkpoint must match: the params, the conditioner, the data and the code."""
+    digest = hashlib.sha256(json.dumps([asdict(params), conditioner.spec(), data.video_ids, code_digest()],
+                                       sort_keys=True).encode())
     digest.update(data.frames.numpy().tobytes())
     return digest.hexdigest()[:16]
 
 
 def _save_atomic(state: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_suffix(".partial")
-    torch.save(state, partial)
-    partial.replace(path)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
 
 
 def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
@@ -181,7 +122,7 @@ def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
 def sample_gif(model: torch.nn.Module, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
                n_videos: int = 2) -> None:
     """The first videos of `data` side by side: each one's ground truth, then a prior sample of it."""
-    from seepp.viz import side_by_side_gif
+    from seepp.data.viz import side_by_side_gif
 
     picked = torch.arange(min(n_videos, len(data)))
     truth = to_float(data.frames[picked]).to(device)
@@ -200,7 +141,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
                 show_progress: bool = True, resume_dir: Path = RESUME_DIR, stop_after: int | None = None) -> dict:
     """Trains, writes out_dir/video.pt, returns the run's numbers (rank 0; other ranks: {}).
     `stop_after` ends the run after that many steps as if it were killed there (for tests)."""
-    from seepp.progress import progress_bar
+    from seepp.core.progress import progress_bar
 
     with distributed() as (rank, world, device):
         if params.batch_size % world:
@@ -210,7 +151,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         total = steps_per_epoch * params.run_epochs
         torch.manual_seed(params.seed)
         vectors = StepVectors(conditioner, data)
-        config = params.model_config(conditioner)
+        config = model_config(params, conditioner)
         model = build_model(config).to(device)
         supervise = CopySupervision(params, data, conditioner) if params.model == "ecsm_copy" else None
         optimizer = torch.optim.Adam(model.parameters(), lr=params.learning_rate, betas=(params.beta1, 0.999))
@@ -266,8 +207,8 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
             return {}
         out_dir.mkdir(parents=True, exist_ok=True)
         _save_atomic({"config": config.to_dict(), "conditioner": conditioner.spec(), "mode": params.mode,
-                      "steps_per_action": (data.frames.shape[1] - 1) // 4,
-                      "state_dict": {k: v.cpu() for k, v in model.state_dict().items()}}, out_dir / CHECKPOINT)
+                      "steps_per_action": (data.frames.shape[1] - 1) // N_SLOTS,
+                      "state_dict": {k: v.cpu() for k, v in model.state_dict().items()}}, out_dir / VIDEO_CHECKPOINT)
         shutil.rmtree(resume.parent, ignore_errors=True)
         tail = history[-max(1, len(history) // 10):]
         return {"model": params.model, "mode": params.mode, "train_videos": len(data), "processes": world,

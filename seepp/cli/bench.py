@@ -1,0 +1,118 @@
+"""`seepp bench ...`: speed and memory, measured (never asserted in tests)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from seepp.cli.app import ParamsOption, bench_app
+from seepp.core.errors import SeeppError
+from seepp.core.params import load_params
+from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
+
+
+@bench_app.command("plan")
+def bench_plan_command(model: Path = typer.Option(PLANNER_DIR, help="planner folder"),
+                       plans: int = typer.Option(20, help="plans per measurement")):
+    """Plans/s on this machine's CPU: greedy one at a time (free and grammar-constrained),
+    and 8 constrained plans sampled at once."""
+    import time
+
+    from seepp.core.grammar import COLORS, Obj
+    from seepp.planner.decoding import Planner
+
+    planner = Planner(model)
+    scene = [Obj(COLORS[i], ch) for i, ch in enumerate("MATEQZ")]
+    table = Table(title="seepp bench plan (CPU)")
+    for column in ("mode", "plans", "s", "plans/s"):
+        table.add_column(column, justify="left" if column == "mode" else "right")
+    for mode, batch, constrained in (("greedy, free", 1, False), ("greedy, constrained", 1, True),
+                                     ("sampled x8, constrained", 8, True)):
+        start = time.perf_counter()
+        calls = max(1, plans // batch)
+        for i in range(calls):
+            planner.plan("MATE", scene, batch, seed=i, constrained=constrained)
+        seconds = time.perf_counter() - start
+        table.add_row(mode, str(calls * batch), f"{seconds:.2f}", f"{calls * batch / seconds:.1f}")
+    Console().print(table)
+
+
+@bench_app.command("render")
+def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option(4, help="videos per mode"),
+                         as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Videos/s, frames/s and peak memory of rendering, keyframe-only and dense."""
+    from seepp.experiments.bench import bench_render
+
+    if videos < 1:
+        raise SeeppError("--videos must be at least 1")
+    headers = {"mode": "mode", "videos": "videos", "frames": "frames", "seconds": "s", "videos_per_s": "videos/s",
+               "frames_per_s": "frames/s", "image_size": "px", "peak_rss_mib": "peak MiB"}
+    _print_rows("seepp bench render (one process)", bench_render(load_params(params), videos), headers, as_json)
+
+
+@bench_app.command("ocr")
+def bench_ocr_command(model: Path = typer.Option(OCR_DIR, help="OCR folder"),
+                      manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (frames to read)"),
+                      frames: int = typer.Option(256, help="keyframes to read"),
+                      as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Frames/s and peak memory of the OCR reading frames on the CPU, one at a time and in batches."""
+    from seepp.experiments.bench import bench_ocr
+
+    if frames < 1:
+        raise SeeppError("--frames must be at least 1")
+    headers = {"batch": "batch", "frames": "frames", "seconds": "s", "frames_per_s": "frames/s",
+               "peak_rss_mib": "peak MiB"}
+    _print_rows("seepp bench ocr (CPU)", bench_ocr(model, manifests, frames), headers, as_json)
+
+
+@bench_app.command("train")
+def bench_train_command(params: Path = ParamsOption,
+                        manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
+                        steps: int = typer.Option(5, help="training steps per model (after one warm-up step)"),
+                        encoder: Path = typer.Option(TEXT_ENCODER_DIR, help="text encoder folder (for ECSM)"),
+                        as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Training frames/s of each video model (forward + backward + Adam) at the params' sizes, and peak memory."""
+    from seepp.experiments.bench import bench_train
+
+    if steps < 1:
+        raise SeeppError("--steps must be at least 1")
+    headers = {"model": "model", "parameters": "parameters", "batch": "batch", "frames": "frames", "seconds": "s",
+               "frames_per_s": "frames/s", "peak_mib": "peak MiB"}
+    _print_rows(f"seepp bench train ({_device_name()})", bench_train(load_params(params), manifests, steps, encoder),
+                headers, as_json)
+
+
+@bench_app.command("imagine")
+def bench_imagine_command(model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
+                          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
+                          repeats: int = typer.Option(5, help="timed runs per row"),
+                          as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Seconds to imagine a 4-step plan, 1 and 8 samples at once."""
+    from seepp.experiments.bench import bench_imagine
+
+    if repeats < 1:
+        raise SeeppError("--repeats must be at least 1")
+    headers = {"model": "model", "samples": "samples", "frames": "frames", "seconds": "s", "peak_mib": "peak MiB"}
+    _print_rows(f"seepp bench imagine ({_device_name()})", bench_imagine(model, manifests, repeats), headers, as_json)
+
+
+def _device_name() -> str:
+    from seepp.nn.training import device
+
+    return "GPU" if device().type == "cuda" else "CPU"
+
+
+def _print_rows(title: str, rows: list[dict], headers: dict[str, str], as_json: bool):
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    table = Table(title=title)
+    for key in rows[0]:
+        table.add_column(headers[key], justify="left" if key in ("mode", "model") else "right")
+    for row in rows:
+        table.add_row(*(str(v) for v in row.values()))
+    Console().print(table)

@@ -1,0 +1,103 @@
+"""`seepp repro`, `ablate`, `report`, `check`: the pipeline, its experiments and CI's gate."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from seepp.cli.app import app
+from seepp.core.errors import SeeppError
+from seepp.core.params import load_params
+from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
+from seepp.core.registry import MODELS, SPLITS
+from seepp.experiments.gate import BASELINE, FLOORS
+
+
+@app.command()
+def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
+           figures: Path = typer.Option(FIGURES_DIR, help="folder for the figures")):
+    """The paper's tables with every evaluated run (workspace, DVC experiments, saved ablation runs) beside the
+    paper's rows, its Figs. 3, 4 and 5, and reports/gallery.html."""
+    from seepp.report.report import write_report
+
+    runs = write_report(Path.cwd(), out, figures)
+    typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
+
+
+@app.command()
+def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
+           splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
+           modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
+           profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
+           jobs: int = typer.Option(1, help="experiments run at once"),
+           run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
+    """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
+    reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`."""
+    from seepp.core.paths import FIGURES_DIR, TABLES
+    from seepp.experiments import profiles
+    from seepp.experiments.ablation import combinations, run_name, run_queue, save_runs
+    from seepp.report.report import write_report
+
+    params = load_params(PARAMS_FILE)
+    own = run_name(params.get("model"), params.get("split"), params.get("video", {}).get("mode", "keyframe"))
+    runs = combinations(*(value.split(",") for value in (models, splits, modes)))
+    if not profile:
+        runs = [(name, arguments) for name, arguments in runs if name != own]
+    if not runs:
+        raise SeeppError(f"nothing to run: {own} is the workspace's own run (`dvc repro`)")
+    if run:
+        run_queue(Path.cwd(), runs, profiles.set_arguments(profile) if profile else [], jobs, typer.echo)
+    failed = save_runs(Path.cwd(), [name for name, _ in runs], typer.echo)
+    found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
+    typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
+    if failed:
+        raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
+
+
+@app.command()
+def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
+          baseline: Path = typer.Option(BASELINE, help="the committed baseline"),
+          floors: Path = typer.Option(FLOORS, help="the key metrics' floors")):
+    """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline, and whether the key
+    metrics (planner task success, OCR on the ground truth, ECSM's final-frame letters) keep their floors."""
+    from seepp.experiments.gate import check as run_check
+    from seepp.experiments.gate import write_baseline
+
+    if update:
+        written = write_baseline(Path.cwd(), baseline)
+        typer.echo(f"{baseline}: {sum(map(len, written['metrics'].values()))} metrics at {written['commit'][:10]}")
+        return
+    moved, broken = run_check(Path.cwd(), baseline, floors)
+    if moved:
+        table = Table(title=f"metrics that moved against {baseline}")
+        for header in ("file", "metric", "baseline", "now", "change"):
+            table.add_column(header)
+        for row in moved:
+            table.add_row(row["file"], row["key"], *("-" if row[k] is None else str(row[k])
+                                                     for k in ("old", "new", "change")))
+        Console().print(table)
+    else:
+        typer.echo(f"no metric moved against {baseline}")
+    for line in broken:
+        typer.echo(line, err=True)
+    if broken:
+        raise SeeppError(f"{len(broken)} key metric(s) below their floors in {floors}")
+    typer.echo(f"every key metric keeps its floor ({floors})")
+
+
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)")):
+    """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides."""
+    from seepp.experiments import profiles
+    from seepp.experiments.ablation import dvc_environment
+
+    command = ["dvc", "exp", "run", *profiles.set_arguments(profile)] if profile else ["dvc", "repro"]
+    command += ctx.args
+    typer.echo("$ " + " ".join(command), err=True)
+    code = subprocess.call(command, env=dvc_environment())
+    if code:
+        raise SeeppError(f"{command[0]} {command[1]} failed (exit {code})")

@@ -1,0 +1,243 @@
+"""`seepp plan`, `imagine`, `read`, `embed`: the trained models, used one task or one frame at a time.
+
+Each command checks its arguments before importing torch or pybullet, so a bad task, id or
+path is answered at once.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from seepp.cli.app import ParamsOption, app, video_row
+from seepp.core.errors import SeeppError
+from seepp.core.params import load_params
+from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
+
+
+@app.command()
+def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+         num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan)"),
+         scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
+         image: Path = typer.Option(None, help="or a frame (PNG) whose objects the OCR's inventory reader lists "
+                                    "for the scene-aware planner"),
+         ocr: Path = typer.Option(OCR_DIR, help="OCR folder (for --image)"),
+         as_json: bool = typer.Option(False, "--json", help="print JSON"),
+         model: Path = typer.Option(PLANNER_DIR, help="planner folder"),
+         manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
+         seed: int = typer.Option(0, help="sampling seed"),
+         free: bool = typer.Option(False, "--free", help="the language model alone, without grammar-constrained "
+                                   "decoding (which only lets it write valid plans)")):
+    """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
+    from seepp.core.grammar import parse_task
+
+    word = parse_task(task)
+    if num_plans < 1:
+        raise SeeppError("--num-plans must be at least 1")
+    if scene and image:
+        raise SeeppError("give --scene or --image, not both")
+    _require_file(image, "--image")
+    from seepp.data.manifest import video_objects
+    from seepp.evaluation.planner import is_valid
+    from seepp.planner.decoding import Planner
+
+    objects, where = None, None
+    if scene:
+        objects, where = video_objects(video_row(scene, manifests)), f"the scene of {scene}"
+    elif image:
+        objects, where = list(_read_frame(image, ocr).inventory), f"the scene in {image} (as the OCR reads it)"
+    missing = [ch for ch in sorted(set(word))
+               if objects is not None and word.count(ch) > sum(o.letter == ch for o in objects)]
+    if missing:
+        raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
+    plans = Planner(model).plan(word, objects, num_plans, seed, constrained=not free)
+    result = {"task": task.strip(), "plans": [{
+        "steps": [{"text": a.text, "color": a.obj.color, "letter": a.obj.letter, "relation": a.csm.relation,
+                   "reference": a.csm.reference} for a in actions or []],
+        "valid": actions is not None and is_valid(word, actions),
+    } for actions in plans]}
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    for k, entry in enumerate(result["plans"]):
+        if num_plans > 1:
+            typer.echo(("\n" if k else "") + f"# plan {k + 1}: {'valid' if entry['valid'] else 'invalid'}")
+        typer.echo("\n".join(step["text"] for step in entry["steps"]) or "(the planner's output does not parse)")
+
+
+@app.command()
+def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+            scene: str = typer.Option(None, help="VIDEO_ID: start from that dataset video's first frame "
+                                      "(its ground truth goes beside the imagined frames)"),
+            seed: int = typer.Option(None, help="or render a fresh scene for the word from this seed"),
+            out: Path = typer.Option(Path("imagined.gif"), help="GIF to write"),
+            frames: Path = typer.Option(None, help="also write every imagined frame as PNG into this folder"),
+            samples: int = typer.Option(1, help="samples of z to imagine"),
+            sample_seed: int = typer.Option(0, help="seed of the z samples"),
+            model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
+            planner: Path = typer.Option(PLANNER_DIR, help="planner folder"),
+            manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
+            tile: int = typer.Option(128, help="pixels per frame in the GIF")):
+    """Plan a task with the trained planner, then imagine it with the trained video model."""
+    from seepp.core.grammar import parse_task
+
+    word = parse_task(task)
+    if (scene is None) == (seed is None):
+        raise SeeppError("give --scene VIDEO_ID or --seed N (a freshly rendered scene)")
+    if samples < 1:
+        raise SeeppError("--samples must be at least 1")
+    if out.suffix.lower() != ".gif":
+        raise SeeppError(f"--out {out}: the output is a GIF (name it .gif)")
+    from PIL import Image
+
+    from seepp.data.viz import side_by_side_gif
+    from seepp.planner.decoding import Planner
+    from seepp.video.imagine import VideoPredictor
+    from seepp.video.imagine import imagine as imagine_frames
+
+    predictor = VideoPredictor(model)
+    truth = None
+    if scene is not None:
+        video = video_row(scene, manifests)
+        truth, objects = _scene_frames(video, manifests, predictor.mode)
+        first = truth[0]
+        if parse_task(video["task"]) != word:
+            truth = None  # another word than the video's: no ground truth to show
+    else:
+        first, objects = _fresh_scene(word, seed)
+    plan = None
+    if predictor.needs_plan:
+        missing = [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]
+        if missing:
+            raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
+        (plan,) = Planner(planner).plan(word, objects)
+        if plan is None:
+            raise SeeppError("the planner's output does not parse as a plan")
+        typer.echo("\n".join(action.text for action in plan))
+    else:
+        typer.echo(f"({predictor.kind} imagines without a plan)")
+    imagined = imagine_frames(predictor, first, task.strip(), plan, samples, sample_seed)
+    videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
+    labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    side_by_side_gif(videos, labels, out, tile)
+    if frames is not None:
+        frames.mkdir(parents=True, exist_ok=True)
+        for k, video in enumerate(imagined):
+            for t, frame in enumerate(video):
+                Image.fromarray(frame).save(frames / f"sample{k + 1}_{t:02d}.png")
+    typer.echo(f"{out} ({imagined.shape[1]} frames, {samples} sample{'s' * (samples > 1)}"
+               f"{', ground truth beside' if len(videos) > samples else ''})"
+               + (f"; PNGs in {frames}" if frames is not None else ""))
+
+
+def _scene_frames(video: dict, manifests: Path, mode: str):
+    """A dataset video's frames in the model's mode ([T, 64, 64, 3] uint8) and its objects."""
+    from seepp.data.manifest import read_frames, video_objects
+    from seepp.video.data import read_sequences
+
+    sequence = read_sequences(read_frames(manifests, video["video_id"]), [video], mode)
+    return sequence.frames[0].permute(0, 2, 3, 1).numpy(), video_objects(video)
+
+
+def _fresh_scene(word: str, seed: int):
+    """A new scene for `word` (the dataset's scene sampler), rendered: its first frame and objects."""
+    import numpy as np
+    from PIL import Image
+
+    from seepp.core.grammar import COLORS
+    from seepp.data.frames import to_model_frame
+    from seepp.sim.scene import sample_scene
+    from seepp.sim.world import World
+
+    sampled = sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))
+    world = World(64)
+    try:
+        world.build(sampled.board, [(p.obj, p.pose) for p in sampled.placements])
+        image = world.render()
+    finally:
+        world.close()
+    return to_model_frame(Image.fromarray(image)), [p.obj for p in sampled.placements]
+
+
+def _require_file(path: Path | None, what: str) -> None:
+    """A missing input file is named before the models load (seconds of torch imports)."""
+    if path is not None and not path.is_file():
+        raise SeeppError(f"{what} {path}: no such file")
+
+
+def _read_frame(image: Path, model: Path):
+    from seepp.data.frames import read_image_file
+    from seepp.ocr.model import OcrReader
+
+    frame = read_image_file(image)
+    return OcrReader(model).read(frame[None])[0]
+
+
+@app.command()
+def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL reads), square; resized to "
+                                      "64x64 by area averaging if it is another size"),
+         model: Path = typer.Option(OCR_DIR, help="OCR folder"),
+         as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Read a frame with the OCR: the board's 4 slots (letter and color) and the scene's inventory."""
+    from seepp.core.grammar import SLOTS
+
+    _require_file(image, "the image")
+    reading = _read_frame(image, model)
+    if as_json:
+        typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))
+        return
+    table = Table(title=f"board in {image}: {reading.word}")
+    for column in ("slot", "letter", "color", "confidence"):
+        table.add_column(column, justify="right" if column == "confidence" else "left")
+    for name, obj, confidence in zip(SLOTS, reading.board, reading.slot_confidence):
+        table.add_row(name, obj.letter if obj else "(empty)", obj.color if obj else "", f"{confidence:.3f}")
+    console = Console()
+    console.print(table)
+    console.print("inventory: " + (", ".join(o.text for o in reading.inventory) or "(nothing read)"))
+
+
+@app.command()
+def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
+          top: int = typer.Option(5, help="how many nearest concepts to print"),
+          encoder_dir: Path = typer.Option(TEXT_ENCODER_DIR, "--encoder", help="text_encoder stage's folder"),
+          params: Path = ParamsOption, manifests: Path = typer.Option(MANIFEST_DIR, help="manifests (one-hot only)"),
+          as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """Embed a text with the pipeline's text encoder and print the nearest of the 156 scene
+    objects ("the purple F", ...) by cosine similarity."""
+    import torch
+
+    from seepp.text.encoders import load_encoder, read_spec, training_concepts
+    from seepp.text.glyph_clip import scene_objects_texts
+
+    if top < 1:
+        raise SeeppError("--top must be at least 1")
+    spec, concepts = read_spec(encoder_dir), None
+    if spec["name"] == "onehot":
+        from seepp.data.manifest import read_videos
+        from seepp.data.splits import split_name, train_test
+
+        train, _ = train_test(read_videos(manifests).to_pylist(), split_name(load_params(params)))
+        concepts = training_concepts(train)
+    encoder = load_encoder(spec, concepts)
+    objects, texts = scene_objects_texts()
+    if concepts is not None:  # CSM's dictionary holds concepts ("purple F"), not sentences
+        texts = [o.concept for o in objects]
+    vectors = encoder.encode([text, *texts])
+    norms = vectors.norm(dim=1).clamp_min(1e-12)
+    similarity = (vectors[1:] @ vectors[0]) / (norms[1:] * norms[0])
+    best = torch.argsort(similarity, descending=True, stable=True)[:top].tolist()
+    rows = [{"object": texts[i], "similarity": round(float(similarity[i]), 4)} for i in best]
+    if as_json:
+        typer.echo(json.dumps({"text": text, "encoder": encoder.identity, "nearest": rows}, indent=2))
+        return
+    table = Table(title=f"{text!r} with {encoder.identity}")
+    table.add_column("nearest")
+    table.add_column("cosine", justify="right")
+    for row in rows:
+        table.add_row(row["object"], f"{row['similarity']:.4f}")
+    Console().print(table)

@@ -1,0 +1,1 @@
+"""Evaluation of the trained models: the planner in the simulator, the video models against the truth and the plan."""

@@ -1,0 +1,1 @@
+"""Experiments over the pipeline: profiles, the ablation grid, benchmarks and CI's gate."""

@@ -1,0 +1,92 @@
+"""The ablation: every video model on both splits (and, if asked, both modes) as DVC experiments.
+
+`seepp ablate` queues one experiment per combination (`dvc exp run --queue -n NAME -S
+model=... -S split=...`), runs the queue, saves each finished experiment's git-tracked
+results under reports/runs/NAME/ (the report reads them there, so a fresh clone, which has
+no experiment refs, still has every row), then writes the report.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from seepp.core.errors import SeeppError
+from seepp.core.files import write_json
+from seepp.core.paths import RUNS_DIR
+from seepp.core.registry import MODELS, MODES, SPLITS
+from seepp.report.runs import experiment_refs, git
+
+# What a saved run keeps of its experiment's commit: the params and lock that made it, its
+# metrics, and its showcase (a folder: every file in it)
+RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video_keyframes.json", "metrics/train.json",
+             "metrics/planner.json", "reports/showcase")
+
+
+def run_name(model: str, split: str, mode: str) -> str:
+    return f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}")
+
+
+def combinations(models: list[str], splits: list[str], modes: list[str]) -> list[tuple[str, list[str]]]:
+    """(experiment name, its -S arguments) per combination, in the order given."""
+    for values, known, what in ((models, MODELS, "model"), (splits, SPLITS, "split"), (modes, MODES, "mode")):
+        unknown = [v for v in values if v not in known]
+        if unknown or not values:
+            raise SeeppError(f"unknown {what} {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
+    return [(run_name(model, split, mode), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}"])
+            for model in models for split in splits for mode in modes]
+
+
+def dvc_environment() -> dict:
+    """Stages import the seepp of the checkout they run in (an experiment's temporary copy),
+    not whichever clone the shared venv's editable install last pointed at."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [".", os.environ.get("PYTHONPATH")]))}
+
+
+ORIGIN = "saved_from.json"  # which experiment commit, on which baseline commit, a saved run was copied from
+
+
+def save_run(root: Path, ref: str, out: Path) -> None:
+    """Copy the experiment's RUN_FILES at its commit into `out` (replacing what was there), and its origin."""
+    listed = git(root, "ls-tree", "-r", "--name-only", ref, "--", *RUN_FILES).stdout.decode().split("\n")
+    if "metrics/video.json" not in listed:
+        raise SeeppError(f"experiment {ref.rsplit('/', 1)[-1]} has no metrics/video.json: it never evaluated")
+    partial = out.with_name(out.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    for path in filter(None, listed):
+        target = partial / path
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(git(root, "show", f"{ref}:{path}").stdout)
+    commit, baseline = (git(root, "rev-parse", "--verify", "-q", revision).stdout.decode().strip()
+                        for revision in (ref, f"{ref}^"))
+    write_json(partial / ORIGIN, {"experiment": ref.rsplit("/", 1)[-1], "ref": ref, "commit": commit,
+                                  "baseline_commit": baseline or None})
+    shutil.rmtree(out, ignore_errors=True)
+    partial.replace(out)
+
+
+def run_queue(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: list[str], jobs: int, echo) -> None:
+    """Queue the experiments (replacing earlier ones of the same names) and run the queue."""
+    stale = [name for name, _ in runs if name in experiment_refs(root)]
+    if stale:  # a name is an experiment's identity: the new run replaces the old
+        subprocess.run(["dvc", "exp", "remove", *stale], cwd=root, check=True, env=dvc_environment())
+    for name, arguments in runs:
+        command = ["dvc", "exp", "run", "--queue", "-n", name, *profile_arguments, *arguments]
+        echo("$ " + " ".join(command))
+        if subprocess.call(command, cwd=root, env=dvc_environment()):
+            raise SeeppError(f"could not queue experiment {name}")
+    command = ["dvc", "exp", "run", "--run-all", "--jobs", str(jobs)]
+    echo("$ " + " ".join(command))
+    subprocess.call(command, cwd=root, env=dvc_environment())  # failures: the experiments missing afterwards
+
+
+def save_runs(root: Path, names: list[str], echo) -> list[str]:
+    """Save each named experiment under RUNS_DIR; -> the names that have no finished experiment."""
+    finished = experiment_refs(root)
+    for name in names:
+        if name in finished:
+            save_run(root, finished[name], root / RUNS_DIR / name)
+            echo(f"saved {RUNS_DIR / name}")
+    return [name for name in names if name not in finished]

@@ -1,0 +1,152 @@
+"""Benchmarks: speed and memory, measured, printed, never asserted."""
+
+from __future__ import annotations
+
+import resource
+import time
+
+from seepp.core.params import DataParams, RenderParams
+from seepp.data.render import plan_videos, render_video
+from seepp.sim.world import World
+
+
+def _peak_mib() -> float:
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+def bench_render(params: dict, n_videos: int) -> list[dict]:
+    """Videos/s and frames/s in one process, keyframe-only and dense, plus peak memory."""
+    data, render = DataParams.from_params(params), RenderParams.from_params(params)
+    jobs = plan_videos(data)[:n_videos]
+    world = World(render.image_size)
+    rows = []
+    try:
+        render_video(world, jobs[0], data, render)  # warm-up: glyph meshes, URDF parsing
+        for mode in ("keyframe", "dense"):
+            frames = 0
+            start = time.perf_counter()
+            for job in jobs:
+                episode, _ = render_video(world, job, data, render, dense=mode == "dense")
+                frames += len(episode.frames)
+            seconds = time.perf_counter() - start
+            rows.append({
+                "mode": mode, "videos": len(jobs), "frames": frames, "seconds": round(seconds, 3),
+                "videos_per_s": round(len(jobs) / seconds, 3), "frames_per_s": round(frames / seconds, 2),
+                "image_size": render.image_size,
+                "peak_rss_mib": _peak_mib(),
+            })
+    finally:
+        world.close()
+    return rows
+
+
+def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:
+    """Frames/s of reading (board and inventory) on this machine, one frame at a time and
+    in batches of 64, on the manifests' first keyframes."""
+    import pyarrow.compute as pc
+
+    from seepp.data.frames import decode_frames
+    from seepp.data.manifest import read_frames
+    from seepp.ocr.model import OcrReader
+
+    reader = OcrReader(model_dir)
+    frames = read_frames(manifest_dir)
+    keyframes = frames.filter(pc.is_valid(frames["keyframe_index"])).slice(0, n_frames)
+    images = decode_frames(keyframes["image_png"].to_pylist())
+    reader.read(images[:1])  # warm-up
+    rows = []
+    for batch in (1, 64):
+        start = time.perf_counter()
+        for i in range(0, len(images), batch):
+            reader.read(images[i:i + batch])
+        seconds = time.perf_counter() - start
+        rows.append({"batch": batch, "frames": len(images), "seconds": round(seconds, 3),
+                     "frames_per_s": round(len(images) / seconds, 1),
+                     "peak_rss_mib": _peak_mib()})
+    return rows
+
+
+def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dict]:
+    """Training frames/s (forward + backward + Adam step) of each model at the params' sizes,
+    on real keyframe batches; peak memory of the process so far (GPU: of the step)."""
+    import torch
+
+    from seepp.core.errors import SeeppError
+    from seepp.core.params import VideoParams
+    from seepp.core.registry import MODELS
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.nn.training import device
+    from seepp.text.encoders import read_spec
+    from seepp.video.conditioning import Conditioner
+    from seepp.video.data import read_sequences, to_float
+    from seepp.video.model import build_model, parameter_count
+    from seepp.video.train import CopySupervision, StepVectors, model_config
+
+    train, _ = train_test(read_videos(manifest_dir).to_pylist(), "random")
+    base = VideoParams.from_params({**params, "model": "svg_lp"})
+    data = read_sequences(read_frames(manifest_dir), train[:base.batch_size], base.mode)
+    where = device()
+    rows = []
+    for kind in MODELS:
+        try:
+            spec = read_spec(encoder_dir) if MODELS[kind][0] == "text_encoder" else None
+            conditioner = Conditioner.build(kind, train, spec)
+        except SeeppError as error:  # no text encoder yet: the other models still measure
+            rows.append({"model": kind, "parameters": f"n/a: {error}"[:60], "batch": "", "frames": "",
+                         "seconds": "", "frames_per_s": "", "peak_mib": ""})
+            continue
+        video = VideoParams.from_params({**params, "model": kind})
+        model = build_model(model_config(video, conditioner)).to(where).train()
+        optimizer = torch.optim.Adam(model.parameters(), lr=video.learning_rate)
+        videos = torch.arange(len(data))
+        frames = to_float(data.frames[videos]).to(where)
+        extra = {}
+        if kind == "ecsm_copy":  # the step as training takes it: letters pasted, the simulator's geometry
+            frames, extra = CopySupervision(video, data, conditioner)(frames, videos, 0)
+        vectors = StepVectors(conditioner, data)(videos)
+        vectors = None if vectors is None else vectors.to(where)
+        if where.type == "cuda":
+            torch.cuda.reset_peak_memory_stats()
+        for step in range(steps + 1):
+            if step == 1:  # the first step warms up
+                start = time.perf_counter()
+            out = model(frames, vectors, **extra)
+            optimizer.zero_grad()
+            out["loss"].backward()
+            optimizer.step()
+        if where.type == "cuda":
+            torch.cuda.synchronize()
+        seconds = time.perf_counter() - start
+        n_frames = steps * len(data) * (data.frames.shape[1] - 1)
+        rows.append({"model": kind, "parameters": parameter_count(model), "batch": len(data), "frames": n_frames,
+                     "seconds": round(seconds, 3), "frames_per_s": round(n_frames / seconds, 1),
+                     "peak_mib": round(torch.cuda.max_memory_allocated() / 2**20, 1) if where.type == "cuda"
+                     else _peak_mib()})
+    return rows
+
+
+def bench_imagine(model_dir, manifest_dir, repeats: int) -> list[dict]:
+    """Seconds to imagine a 4-step plan from a test video's first frame, 1 and 8 samples."""
+    from seepp.core.grammar import parse_action
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.video.data import read_sequences
+    from seepp.video.imagine import VideoPredictor, imagine
+
+    predictor = VideoPredictor(model_dir)
+    _, test = train_test(read_videos(manifest_dir).to_pylist(), "random")
+    video = test[0]
+    first = read_sequences(read_frames(manifest_dir, video["video_id"]), [video], "keyframe").frames[0, 0]
+    first = first.permute(1, 2, 0).numpy()
+    plan = [parse_action(text) for text in video["plan"]]
+    imagine(predictor, first, video["task"], plan, 1)  # warm-up
+    rows = []
+    for samples in (1, 8):
+        start = time.perf_counter()
+        for i in range(repeats):
+            frames = imagine(predictor, first, video["task"], plan, samples, seed=i)
+        seconds = (time.perf_counter() - start) / repeats
+        rows.append({"model": predictor.kind, "samples": samples, "frames": frames.shape[1] - 1,
+                     "seconds": round(seconds, 4), "peak_mib": _peak_mib()})
+    return rows

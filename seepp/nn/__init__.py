@@ -1,0 +1,2 @@
+"""What every model family's torch code shares: the device, the learning-rate schedule,
+frames as tensors and crops of them."""

@@ -1,0 +1,41 @@
+"""The planner's training corpus: each training video's plan as text, with the same scenes
+in every order the scripted policy allows and with the color names permuted."""
+
+from __future__ import annotations
+
+import random
+
+from seepp.core.grammar import COLORS, Action, Obj, execute_plan, parse_action, planner_sequence
+from seepp.core.policy import plan_actions, valid_orders
+from seepp.data.manifest import video_objects
+
+
+def _recolor(obj: Obj, mapping: dict[str, str]) -> Obj:
+    return Obj(mapping[obj.color], obj.letter)
+
+
+def training_texts(videos: list[dict], scene_aware: bool, augment_orders: bool, recolorings: int = 0,
+                   seed: int = 0) -> list[str]:
+    """The planner's corpus from training videos: each video's own plan; with
+    augment_orders, the same objects placed in every other order the policy allows; with
+    `recolorings`, that many copies of each scene and plan with the 6 color names
+    consistently permuted (colors are only names to the planner: the lookup it must
+    learn is "which color is this letter in the scene")."""
+    rng = random.Random(seed)
+    texts = []
+    for video in videos:
+        actions = [parse_action(text) for text in video["plan"]]
+        word_objects = tuple(execute_plan(actions))
+        orders = valid_orders() if augment_orders else [None]
+        for copy in range(1 + recolorings):
+            shuffled = list(COLORS)
+            if copy:
+                rng.shuffle(shuffled)
+            mapping = dict(zip(COLORS, shuffled))
+            objects = tuple(_recolor(o, mapping) for o in word_objects)
+            scene = [_recolor(o, mapping) for o in video_objects(video)] if scene_aware else None
+            for order in orders:
+                plan = [Action(_recolor(a.obj, mapping), a.slot, a.side, a.reference and _recolor(a.reference, mapping))
+                        for a in actions] if order is None else plan_actions(objects, order)
+                texts.append(planner_sequence(video["word"], plan, scene))
+    return texts

@@ -1,0 +1,144 @@
+"""A trained planner, loaded from its folder, and grammar-constrained decoding: at each step only
+the tokens that keep the text a valid plan for the word (and the scene) may be written."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import (
+    COLORS,
+    CSEP,
+    N_SLOTS,
+    SEP,
+    Action,
+    GrammarError,
+    Obj,
+    apply_action,
+    parse_planner_sequence,
+    planner_prompt,
+)
+from seepp.nn import training
+
+PAD, UNK = "[PAD]", "[UNK]"
+MAX_PLAN_TOKENS = 160  # a plan is about 50 word-level tokens; a BPE base model needs more
+
+
+def quiet_transformers():
+    from transformers.utils import logging
+
+    logging.set_verbosity_error()
+    logging.disable_progress_bar()
+
+
+
+def valid_next_actions(word: str, board: list[Obj | None], scene: list[Obj] | None) -> list[Action]:
+    """Every action that keeps a plan for `word` valid from `board`: the right letter into a
+    free slot next to the placed run (any slot on an empty board), as an object of the
+    scene (or, without a scene, in any color not already on the board)."""
+    def objects(letter):
+        pool = scene if scene is not None else [Obj(c, letter) for c in COLORS]
+        return [o for o in pool if o.letter == letter and o not in board]
+
+    if all(o is None for o in board):
+        return [Action(o, slot=slot) for slot in range(N_SLOTS) for o in objects(word[slot])]
+    filled = [i for i, o in enumerate(board) if o is not None]
+    actions = []
+    if filled[0] > 0:
+        actions += [Action(o, side="left", reference=board[filled[0]]) for o in objects(word[filled[0] - 1])]
+    if filled[-1] < N_SLOTS - 1:
+        actions += [Action(o, side="right", reference=board[filled[-1]]) for o in objects(word[filled[-1] + 1])]
+    return actions
+
+
+class ValidPlansOnly:
+    """A logits processor for `generate`: only tokens that can still end in a valid plan
+    survive, so a constrained plan always spells the word; the model chooses among them."""
+
+    def __init__(self, tokenizer, word: str, scene: list[Obj] | None, prompt_length: int):
+        self.tokenizer, self.word, self.scene, self.prompt_length = tokenizer, word, scene, prompt_length
+        self.csep, self.eos = tokenizer.convert_tokens_to_ids(CSEP), tokenizer.eos_token_id
+        self._sep_length = len(tokenizer(SEP, add_special_tokens=False)["input_ids"])
+
+    def _ids(self, action: Action) -> tuple[int, ...]:
+        # tokenized as it follows a separator, so BPE tokenizers see the leading space
+        ids = self.tokenizer(f"{SEP} {action.planner_text}", add_special_tokens=False)["input_ids"]
+        return tuple(ids[self._sep_length:])
+
+    def allowed(self, generated: list[int]) -> set[int]:
+        board: list[Obj | None] = [None] * N_SLOTS
+        steps, start = 0, 0
+        while True:
+            candidates = {self._ids(a): a for a in valid_next_actions(self.word, board, self.scene)}
+            try:
+                end = generated.index(self.csep, start)
+            except ValueError:
+                break
+            action = candidates.get(tuple(generated[start:end]))
+            if action is None:  # cannot happen under this processor; be safe
+                return {self.eos}
+            board = apply_action(board, action)
+            steps, start = steps + 1, end + 1
+        partial = tuple(generated[start:])
+        allowed = {ids[len(partial)] for ids in candidates if len(ids) > len(partial) and ids[:len(partial)] == partial}
+        if partial in candidates:
+            allowed.add(self.eos if steps == N_SLOTS - 1 else self.csep)
+        return allowed or {self.eos}
+
+    def __call__(self, input_ids: torch.Tensor, scores: torch.Tensor) -> torch.Tensor:
+        mask = torch.full_like(scores, float("-inf"))
+        for row in range(input_ids.shape[0]):
+            mask[row, list(self.allowed(input_ids[row, self.prompt_length:].tolist()))] = 0.0
+        return scores + mask
+
+
+class Planner:
+    """A trained planner, loaded from its folder."""
+
+    def __init__(self, model_dir: Path):
+        from transformers import AutoTokenizer, GPT2LMHeadModel
+
+        quiet_transformers()
+        model_dir = Path(model_dir)
+        if not (model_dir / "config.json").is_file():
+            raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner`")
+        self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
+        self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
+        self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
+
+    def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,
+                       constrained: bool = True) -> list[str]:
+        """n continuations of the prompt: greedy for n == 1, sampled otherwise; with
+        `constrained`, only valid plans can be written (see ValidPlansOnly)."""
+        from transformers import LogitsProcessorList
+
+        if self.scene_aware and scene is None:
+            raise SeeppError("this planner is scene-aware: give it a scene (--scene VIDEO_ID)")
+        visible = scene if self.scene_aware else None
+        prompt = planner_prompt(word, visible)
+        inputs = self.tokenizer(prompt, return_tensors="pt").to(self.model.device)
+        length = inputs["input_ids"].shape[1]
+        processors = LogitsProcessorList([ValidPlansOnly(self.tokenizer, word, visible, length)] if constrained else [])
+        torch.manual_seed(seed)
+        with torch.no_grad():
+            output = self.model.generate(
+                **inputs, max_new_tokens=min(MAX_PLAN_TOKENS, self.model.config.n_positions - length),
+                logits_processor=processors,
+                do_sample=n > 1, num_return_sequences=n, top_k=0 if n > 1 else None,
+                eos_token_id=self.tokenizer.eos_token_id, pad_token_id=self.tokenizer.pad_token_id,
+            )
+        new = output[:, inputs["input_ids"].shape[1]:]
+        return [f"{prompt} {self.tokenizer.decode(ids, skip_special_tokens=False)}" for ids in new]
+
+    def plan(self, word: str, scene: list[Obj] | None = None, n: int = 1, seed: int = 0,
+             constrained: bool = True) -> list[list[Action] | None]:
+        """n plans; None where the output does not parse."""
+        plans = []
+        for text in self.generate_texts(word, scene, n, seed, constrained):
+            try:
+                plans.append(parse_planner_sequence(text.replace(" [PAD]", ""))[1])
+            except GrammarError:
+                plans.append(None)
+        return plans

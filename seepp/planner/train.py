@@ -1,0 +1,141 @@
+"""Training the GPT-2 planner: "Spell the word MATE" (and, scene-aware, the scene's objects) ->
+the 4 pick-and-place instructions, in the grammar's planner serialization.
+
+Offline default: a transformers GPT-2 trained from scratch with a word-level tokenizer
+trained on the corpus, in which every capital letter standing alone or in an all-caps
+word is its own token. "MATE" reaches the model as M A T E, so the model can spell a
+word it never saw; the grammar's 26 letters and 6 colors are always in the vocabulary.
+`planner.base_model` names a model to fine-tune instead (a hub name such as gpt2-medium,
+or a local folder), loaded with `from_pretrained`.
+"""
+
+
+from __future__ import annotations
+
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from seepp.core.errors import SeeppError
+from seepp.core.grammar import COLORS, EOS, LETTERS, SEP, SPECIAL_TOKENS
+from seepp.core.params import PlannerParams
+from seepp.nn import training
+from seepp.planner.corpus import training_texts
+from seepp.planner.decoding import PAD, UNK, quiet_transformers
+
+# A capital letter not touching a lower-case one: the letters of "MATE", the "F" of
+# "purple F", but not the "P" of "Pick".
+_CAPITAL_ALONE = r"(?<![a-z])[A-Z](?![a-z])"
+
+
+def train_tokenizer(texts: list[str]):
+    from tokenizers import Regex, Tokenizer, models, pre_tokenizers, trainers
+    from transformers import PreTrainedTokenizerFast
+
+    tokenizer = Tokenizer(models.WordLevel(unk_token=UNK))
+    tokenizer.pre_tokenizer = pre_tokenizers.Sequence([
+        pre_tokenizers.WhitespaceSplit(),
+        pre_tokenizers.Split(Regex(_CAPITAL_ALONE), behavior="isolated"),
+    ])
+    trainer = trainers.WordLevelTrainer(special_tokens=[PAD, UNK, *SPECIAL_TOKENS])
+    # special tokens are matched whole when encoding; learning the vocabulary, they would be
+    # split into pieces like "2]"
+    words = [" ".join(t for t in text.split() if t not in SPECIAL_TOKENS) for text in texts]
+    # the alphabet and colors too: a letter absent from training must still be writable
+    tokenizer.train_from_iterator(words + [" ".join(LETTERS), " ".join(COLORS)], trainer)
+    return PreTrainedTokenizerFast(tokenizer_object=tokenizer, pad_token=PAD, unk_token=UNK, eos_token=EOS,
+                                   additional_special_tokens=[t for t in SPECIAL_TOKENS if t != EOS])
+
+
+def _base_model(name: str):
+    from transformers import AutoTokenizer, GPT2LMHeadModel
+
+    try:
+        tokenizer = AutoTokenizer.from_pretrained(name)
+        model = GPT2LMHeadModel.from_pretrained(name)
+    except (OSError, ValueError) as error:
+        raise SeeppError(f"planner.base_model {name!r} cannot be loaded here ({str(error).splitlines()[0]}); "
+                         "set planner.base_model: null to train from scratch offline") from None
+    tokenizer.add_special_tokens({"pad_token": PAD, "eos_token": EOS,
+                                  "additional_special_tokens": [t for t in SPECIAL_TOKENS if t != EOS]})
+    model.resize_token_embeddings(len(tokenizer))
+    return tokenizer, model
+
+
+def _new_model(tokenizer, params: PlannerParams, max_length: int):
+    from transformers import GPT2Config, GPT2LMHeadModel
+
+    config = GPT2Config(vocab_size=len(tokenizer), n_positions=max_length, n_embd=params.n_embd,
+                        n_layer=params.n_layer, n_head=params.n_head, bos_token_id=tokenizer.eos_token_id,
+                        eos_token_id=tokenizer.eos_token_id, pad_token_id=tokenizer.pad_token_id)
+    return GPT2LMHeadModel(config)
+
+
+def _batches(encoded: list[tuple[list[int], int]], batch_size: int, pad_id: int, rng: random.Random):
+    """(input_ids, attention_mask, labels) with the loss on the plan only, not the prompt."""
+    order = list(range(len(encoded)))
+    rng.shuffle(order)
+    for start in range(0, len(order), batch_size):
+        chunk = [encoded[i] for i in order[start:start + batch_size]]
+        width = max(len(ids) for ids, _ in chunk)
+        ids = torch.full((len(chunk), width), pad_id)
+        labels = torch.full((len(chunk), width), -100)
+        mask = torch.zeros((len(chunk), width), dtype=torch.long)
+        for row, (tokens, prompt_length) in enumerate(chunk):
+            ids[row, :len(tokens)] = torch.tensor(tokens)
+            labels[row, prompt_length:len(tokens)] = torch.tensor(tokens[prompt_length:])
+            mask[row, :len(tokens)] = 1
+        yield ids, mask, labels
+
+
+def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=None, show_progress=True):
+    """Train on `videos` (the chosen split's training side) and save to out_dir."""
+    from seepp.core.progress import progress_bar
+
+    quiet_transformers()
+    torch.manual_seed(params.seed)
+    rng = random.Random(params.seed)
+    texts = training_texts(videos, params.scene_aware, params.augment_orders, params.recolorings, params.seed)
+    if params.base_model:
+        tokenizer, model = _base_model(params.base_model)
+    else:
+        tokenizer = train_tokenizer(texts)
+    encoded = []
+    for text in texts:
+        prompt = text[:text.index(SEP) + len(SEP)]
+        encoded.append((tokenizer(text)["input_ids"], len(tokenizer(prompt)["input_ids"])))
+    max_length = max(len(ids) for ids, _ in encoded) + 16
+    if not params.base_model:
+        model = _new_model(tokenizer, params, max_length)
+    device = training.device()
+    model.to(device)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=params.learning_rate, weight_decay=0.01)
+    steps_per_epoch = math.ceil(len(encoded) / params.batch_size)
+    total = params.epochs * steps_per_epoch
+    schedule = training.warmup_cosine(optimizer, total)
+    model.train()
+    step, losses = 0, []
+    with progress_bar("planner", total=total, enabled=show_progress) as advance:
+        for epoch in range(params.epochs):
+            for ids, mask, labels in _batches(encoded, params.batch_size, tokenizer.pad_token_id, rng):
+                loss = model(input_ids=ids.to(device), attention_mask=mask.to(device), labels=labels.to(device)).loss
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+                optimizer.step()
+                schedule.step()
+                losses.append(loss.item())
+                if run is not None:
+                    run.log_step(step, loss=losses[-1], lr=schedule.get_last_lr()[0], epoch=epoch)
+                step += 1
+                advance()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model.config.seepp_scene_aware = params.scene_aware  # saved in config.json, read back by Planner
+    model.save_pretrained(out_dir)
+    tokenizer.save_pretrained(out_dir)
+    return {"examples": len(texts), "steps": step, "final_loss": float(np.mean(losses[-steps_per_epoch:])),
+            "parameters": sum(p.numel() for p in model.parameters())}

@@ -1,0 +1,378 @@
+"""The paper's tables, with See-PP's runs beside the paper's own rows (metrics/tables.md).
+
+A run is one evaluated (model, split, mode): its metrics/video.json, and the showcase its
+evaluate stage imagined. Runs come from the workspace, from every DVC experiment (so
+`dvc exp run -S model=csm` adds a row) and from the runs `seepp ablate` saved.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+import shutil
+import subprocess
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import yaml
+
+from seepp.core.paths import (
+    GALLERY,
+    GALLERY_IMAGES,
+    KEYFRAME_FIGURE,
+    MANIFEST_DIR,
+    QUALITATIVE_FIGURE,
+    RUNS_DIR,
+    SEEN_UNSEEN_FIGURE,
+    SHOWCASE_DIR,
+    VIDEO_METRICS,
+)
+from seepp.core.registry import SPLITS
+from seepp.data.manifest import VIDEOS_FILE, read_videos
+from seepp.data.splits import train_test
+from seepp.evaluation.showcase import INDEX, split_rows
+from seepp.report.runs import experiment_refs
+
+# The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
+# [0, 1]: PSNR 63.9 dB would mean MSE 4e-7, so its scales are not ours) and Table II
+# (final keyframe, OCR against the plan; N/A where the model has no plan).
+PAPER_TABLE_I = {
+    "ecsm": {"mse": 0.027, "psnr": 63.865, "ssim": 0.997, "lpips": 0.096, "pvqa": 72.91},
+    "ecsm_noplan": {"mse": 0.024, "psnr": 64.362, "ssim": 0.997, "lpips": 0.092, "pvqa": 71.74},
+    "csm": {"mse": 0.028, "psnr": 63.777, "ssim": 0.997, "lpips": 0.093, "pvqa": 72.53},
+    "svg_lp": {"mse": 0.025, "psnr": 64.154, "ssim": 0.997, "lpips": 0.099, "pvqa": 63.29},
+}
+PAPER_TABLE_II = {
+    "ecsm": {"color": 51.67, "letter": 6.735, "both": 4.095},
+    "ecsm_noplan": {"color": None, "letter": 3.179, "both": None},
+    "csm": {"color": 22.737, "letter": 3.017, "both": 1.078},
+    "svg_lp": {"color": None, "letter": 0.754, "both": None},
+}
+NAMES = {"ecsm_copy": "See-PP copy (ECSM + copy head)", "ecsm": "See-PP (ECSM)",
+         "ecsm_noplan": "See-PP w/o planning", "csm": "Planning w/ CSM", "svg_lp": "SVG-LP"}
+PAPER_SPLIT = "random"  # the paper's tables are on its random split
+
+
+SOURCES = ("workspace", "experiment", "saved")  # where a run's files are read from, preferred first
+
+
+@dataclass(frozen=True)
+class Run:
+    name: str  # "workspace", the DVC experiment's name, or the saved run's folder name
+    video: dict  # its metrics/video.json
+    source: str = "workspace"
+    read: Callable[[str], bytes | None] = field(default=lambda path: None, compare=False, repr=False)
+    folder: Path | None = None  # where its files lie on disk (the workspace, a saved run); None: only in git
+
+    @property
+    def key(self) -> tuple:
+        return self.video["model"], self.video["split"], self.video.get("mode", "keyframe")
+
+    def json(self, path: str) -> dict | None:
+        data = self.read(path)
+        return json.loads(data) if data else None
+
+    @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
+    def showcase(self) -> dict | None:
+        return self.json(f"{SHOWCASE_DIR}/{INDEX}")
+
+
+def _number(value, digits: int) -> str:
+    if value is None or isinstance(value, str):
+        return "n/a" if value in (None, "n/a") else str(value)
+    return f"{value:.{digits}f}"
+
+
+def _distinct(runs: list[Run]) -> list[Run]:
+    """One run per (model, split, mode): the workspace's where it has one, else an experiment's (made since
+    the ablation was saved), else the saved run's; the first of them in the order given."""
+    chosen: dict[tuple, Run] = {}
+    for run in runs:
+        if run.key not in chosen or SOURCES.index(run.source) < SOURCES.index(chosen[run.key].source):
+            chosen[run.key] = run
+    order = list(NAMES)
+    return sorted(chosen.values(), key=lambda r: (order.index(r.key[0]) if r.key[0] in order else 99, r.key[1:]))
+
+
+def table_one(runs: list[Run]) -> str:
+    lines = ["| model | split | mode | run | MSE ↓ | PSNR ↑ | SSIM ↑ | LPIPS ↓ | CVVDP (JOD) ↑ | PVQA ↑ |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for run in _distinct(runs):
+        image = run.video["image_vs_truth"]["mean_over_samples"]
+        best = run.video["image_vs_truth"]["best_of_n"]
+        cells = [f"{_number(image[m], d)} ({_number(best[m], d)})"
+                 for m, d in (("mse", 5), ("psnr", 2), ("ssim", 3), ("lpips", 3), ("cvvdp_jod", 2))]
+        model, split, mode = run.key
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | " + " | ".join(cells) + " | n/a |")
+    for model, row in PAPER_TABLE_I.items():
+        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | {row['mse']} | "
+                     f"{row['psnr']} | {row['ssim']} | {row['lpips']} | n/a | {row['pvqa']} |")
+    return "\n".join(lines)
+
+
+def table_two(runs: list[Run]) -> str:
+    lines = ["| model | split | mode | run | color % | letter % | letter & color % |", "|---|---|---|---|---|---|---|"]
+    for run in _distinct(runs):
+        per_keyframe = run.video["ocr_vs_plan"]["per_keyframe"]
+        if isinstance(per_keyframe, list):
+            final = per_keyframe[-1]
+            cells = [_number(final["color"], 2), _number(final["letter"], 2), _number(final["both"], 2)]
+        else:  # no plan: the final frame's letters against the word, as the paper reports it
+            cells = ["n/a", _number(run.video["final_frame_letter"]["accuracy"], 2), "n/a"]
+        model, split, mode = run.key
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | " + " | ".join(cells) + " |")
+    for model, row in PAPER_TABLE_II.items():
+        cells = [_number(row[k], 3) for k in ("color", "letter", "both")]
+        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def planner_table(planners: list[dict]) -> str:
+    """A row per decoding for each split's planner (the first metrics/planner.json given per split)."""
+    lines = ["| planner | action success % | task success % | task success, novel words % | spelled in pybullet % |",
+             "|---|---|---|---|---|"]
+    by_split = {}
+    for planner in planners:
+        by_split.setdefault(planner["split"], planner)
+    for split, planner in by_split.items():
+        for decoding in ("free", "constrained"):
+            words, novel = planner[decoding]["test_words"], planner[decoding]["novel_test_words"]
+            lines.append(f"| See-PP, {decoding} decoding ({split} split) | {words['action_success']} | "
+                         f"{words['task_success']} | {novel['task_success']} | "
+                         f"{planner[decoding]['simulator_spelled']} |")
+    paper = planners[0]["paper"]
+    lines.append(f"| the paper (GPT-2-medium, blind) | {paper['action_success']} | {paper['task_success']} "
+                 "| n/a | n/a |")
+    return "\n".join(lines)
+
+
+def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
+    parts = [
+        "# See-PP against the paper",
+        "Written by the `report` stage from the evaluated runs at the workspace's params but for model, split "
+        "and mode (the workspace, every DVC experiment, every run `seepp ablate` saved in reports/runs/); the "
+        "paper's rows are its published numbers. Figures: reports/fig3_qualitative.png, fig4_seen_unseen.png, "
+        "fig5_keyframe_accuracy.png; every model on every showcase task: reports/gallery.html.",
+        "## Table I: imagined keyframes against the ground truth",
+        table_one(runs),
+        "*Each cell: the mean over the samples of each test video (in brackets: the best of them on that metric), "
+        "then the mean over test videos, predicted frames only. MSE per pixel with frames in [0, 1]; PSNR in dB, "
+        "peak 1; SSIM scikit-image's over the color frame; LPIPS lpips' AlexNet (n/a: its weights are not on "
+        "disk); CVVDP ColorVideoVDP on the whole video, standard 4K display; PVQA n/a (no weights offline). The "
+        "paper's MSE and PSNR are on scales of its own (PSNR 63.9 dB would be MSE 4e-7 per pixel in [0, 1]).*",
+        "## Table II: the OCR on the final imagined keyframe, against the plan",
+        table_two(runs),
+        "*The planner plans each test task on its scene; the model imagines it; the OCR reads the final keyframe. "
+        "Color, letter, letter & color: percent of the planned objects whose slot shows that attribute. Models "
+        "without a plan: percent of the final board's 4 slots holding the word's letter (the paper's word-level "
+        "measure).*",
+    ]
+    if planners:
+        parts += ["## The planner", planner_table(planners),
+                  "*Action success: the share of steps, in order, that are executable and put the word's letter in "
+                  "its slot; task success: plans whose 4 steps all do (the paper's measure).*"]
+    return "\n\n".join(parts) + "\n"
+
+
+VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must agree on every other param
+OWN_PARAMS = {"ecsm_copy": ("video.copy",)}  # read by that model alone: a run of another model agrees whatever they say
+
+
+def _shared_params(text: bytes | None, model: str | None = None) -> dict | None:
+    """A params.yaml without the VARIED keys and the params only models other than `model` read
+    (None: no params file)."""
+    if not text:
+        return None
+    params = yaml.safe_load(text) or {}
+    ignored = VARIED + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
+    for dotted in ignored:
+        *parents, leaf = dotted.split(".")
+        node = params
+        for key in parents:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return params
+
+
+def _file_reader(folder: Path) -> Callable[[str], bytes | None]:
+    return lambda path: (folder / path).read_bytes() if (folder / path).is_file() else None
+
+
+def _git_reader(root: Path, ref: str) -> Callable[[str], bytes | None]:
+    def read(path: str) -> bytes | None:
+        shown = subprocess.run(["git", "show", f"{ref}:{path}"], cwd=root, capture_output=True)
+        return shown.stdout if shown.returncode == 0 else None
+
+    return read
+
+
+def gather_runs(root) -> list[Run]:
+    """Every evaluated run at the workspace's params (but for VARIED): the workspace's own, each DVC
+    experiment's (its files at its commit, read with git from refs/exps, not through DVC, so this also
+    works inside a running `dvc repro`, which holds DVC's lock), and each run `seepp ablate` saved
+    under reports/runs/ (which a fresh clone, having no experiment refs, still has)."""
+    root = Path(root)
+    candidates = [("workspace", "workspace", _file_reader(root), root)]
+    saved = sorted(p.name for p in (root / RUNS_DIR).iterdir() if p.is_dir()) if (root / RUNS_DIR).is_dir() else []
+    for name, ref in experiment_refs(root).items():
+        if name not in saved:  # a saved experiment is read from its saved copy
+            candidates.append((name, "experiment", _git_reader(root, ref), None))
+    candidates += [(name, "saved", _file_reader(root / RUNS_DIR / name), root / RUNS_DIR / name) for name in saved]
+    workspace = _file_reader(root)("params.yaml")
+    runs = []
+    for name, source, read, folder in candidates:
+        video = read(str(VIDEO_METRICS))
+        if not video:  # no evaluate stage run: no metrics
+            continue
+        metrics = json.loads(video)
+        if _shared_params(read("params.yaml"), metrics.get("model")) == _shared_params(workspace, metrics.get("model")):
+            runs.append(Run(name, metrics, source, read, folder))
+    return runs
+
+
+def keyframe_figure(runs: list[Run], path) -> None:
+    """The paper's Fig. 5: per keyframe, the OCR's color, letter and letter & color accuracy
+    against the plan, a line per evaluated run that has a plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(10, 3.2), sharey=True)
+    for axis, (key, title) in zip(axes, (("color", "Color"), ("letter", "Letter"), ("both", "Letter & color"))):
+        for run in _distinct(runs):
+            curve = run.video["ocr_vs_plan"]["per_keyframe"]
+            if isinstance(curve, list):
+                model, split, mode = run.key
+                axis.plot([row["keyframe"] for row in curve], [row[key] for row in curve], marker="o",
+                          label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}"))
+        axis.set(title=title, xlabel="keyframe", xticks=[1, 2, 3, 4], ylim=(0, 100))
+        axis.grid(alpha=0.3)
+    axes[0].set_ylabel("% of planned objects")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def _showcase_rows(run: Run, video_id: str) -> dict | None:
+    png = run.read(f"{SHOWCASE_DIR}/{video_id}.png")
+    return split_rows(png) if png else None
+
+
+def training_videos(root) -> dict[str, frozenset[str]]:
+    """Split -> the ids of its training videos, from the manifest ({} where it is absent)."""
+    path = Path(root) / MANIFEST_DIR / VIDEOS_FILE
+    if not path.is_file():
+        return {}
+    videos = read_videos(path.parent).select(["video_id", *(f"split_{split}" for split in SPLITS)]).to_pylist()
+    return {split: frozenset(ids["video_id"] for ids in train_test(videos, split)[0]) for split in SPLITS}
+
+
+def _label(run: Run, video_id: str = "", trained: dict[str, frozenset[str]] | None = None) -> str:
+    """The run's model, split and mode; and whether the video shown is one it trained on (a showcase video of
+    one split is often a training video of the other: the random split trains on most unseen-split tests)."""
+    model, split, mode = run.key
+    seen = video_id in (trained or {}).get(split, ())
+    return (f"{NAMES.get(model, model)} ({split} split" + ("" if mode == "keyframe" else f", {mode}")
+            + ("; trained on this video" if seen else "") + ")")
+
+
+def showcase_figure(runs: list[Run], test_of: str, wanted: list[tuple[str, str]], title: str, path,
+                    trained: dict[str, frozenset[str]] | None = None) -> None:
+    """The first showcase video from `test_of`'s test set: its ground truth, then each wanted (model, split)
+    run that has evaluated, imagining it along its planner's plan (the paper's Figs. 3 and 4)."""
+    from seepp.data.viz import labelled_rows
+
+    chosen = {run.key[:2]: run for run in _distinct(runs) if run.key[2] == "keyframe" and run.showcase}
+    shown = [chosen[key] for key in wanted if key in chosen]
+    videos = [v for v in shown[0].showcase["videos"] if v["test_of"] == test_of] if shown else []
+    if not videos:
+        labelled_rows([], [title, f"no evaluated run has a showcase video of the {test_of} split yet: "
+                                  "`dvc repro evaluate`, `seepp ablate`"]).save(path)
+        return
+    video = videos[0]
+    rows = [("ground truth", _showcase_rows(shown[0], video["video_id"])["truth"])]
+    rows += [(_label(run, video["video_id"], trained), _showcase_rows(run, video["video_id"])["planner_plan"])
+             for run in shown]
+    plan = next((v["planner_plan"] for v in shown[0].showcase["videos"] if v["video_id"] == video["video_id"]),
+                None)
+    lines = [f"{title}: \"{video['task']}\" ({video['video_id']}, a test video of the {test_of} split)",
+             "planner's plan: " + (" / ".join(plan) if plan else "none"),
+             "ground truth: the dataset's own video (its order may differ from the planner's)"]
+    labelled_rows(rows, lines).save(path)
+
+
+QUALITATIVE = [("ecsm_copy", "random"), ("ecsm", "random"), ("ecsm_noplan", "random"), ("csm", "random"),
+               ("svg_lp", "random")]
+SEEN_UNSEEN = [("ecsm_copy", "unseen"), ("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
+
+
+def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]] | None = None) -> str:
+    """A static page: each showcase task with its plan, the ground truth and every run's imagined
+    keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
+    git has its PNGs written beside the page (gallery/NAME/)."""
+    distinct = [run for run in _distinct(runs) if run.showcase]
+    videos = {v["video_id"]: v for run in distinct for v in run.showcase["videos"]}
+    parts = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8"><title>See-PP gallery</title>',
+             "<style>body{font-family:sans-serif;margin:2em;max-width:90em}figure{display:inline-block;margin:.5em;"
+             "vertical-align:top;width:22em}img{width:100%;image-rendering:pixelated}figcaption{font-size:.85em}"
+             "ol{margin:.2em 0 .2em 1.2em;padding:0}</style></head><body>",
+             "<h1>See-PP: imagined test tasks</h1>",
+             "<p>Every run imagines the same showcase videos, whatever split it was trained on. Each image: the 5 "
+             "keyframes in three rows: the ground truth, the model along the ground-truth plan, the model along "
+             "its planner's plan (models without a plan: the same frames). Written by the <code>report</code> "
+             "stage.</p>"]
+    if not videos:
+        parts.append("<p>No evaluated run has a showcase yet: <code>dvc repro evaluate</code>.</p>")
+    for video_id, video in sorted(videos.items(), key=lambda item: (item[1]["test_of"], item[0])):
+        parts.append(f"<section><h2>{html.escape(video['task'])} <small>({video_id}, a test video of the "
+                     f"{video['test_of']} split)</small></h2><p>Ground-truth plan:</p><ol>"
+                     + "".join(f"<li>{html.escape(step)}</li>" for step in video["truth_plan"]) + "</ol>")
+        for run in distinct:
+            entry = next((v for v in run.showcase["videos"] if v["video_id"] == video_id), None)
+            if entry is None:
+                continue
+            source = f"{SHOWCASE_DIR}/{video_id}.png"
+            if run.folder is not None:
+                image = Path(os.path.relpath(run.folder / source, page.parent))
+            else:
+                image = Path(GALLERY_IMAGES) / run.name / f"{video_id}.png"
+                (page.parent / image).parent.mkdir(parents=True, exist_ok=True)
+                (page.parent / image).write_bytes(run.read(source))
+            plan = entry["planner_plan"]
+            caption = "planner's plan: " + ("<ol>" + "".join(f"<li>{html.escape(s)}</li>" for s in plan) + "</ol>"
+                                            if plan else "none")
+            label = html.escape(_label(run, video_id, trained))
+            parts.append(f'<figure><img src="{image.as_posix()}" alt="{label}">'
+                         f"<figcaption><b>{label}</b>, run {html.escape(run.name)}<br>"
+                         f"{caption}</figcaption></figure>")
+        parts.append("</section>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(root, out, figures_dir) -> list[Run]:
+    """metrics/tables.md, the figures and the gallery from every evaluated run; returns the runs it found."""
+    runs = gather_runs(root)
+    planners = [planner for planner in (run.json("metrics/planner.json") for run in _distinct(runs)) if planner]
+    workspace = _file_reader(Path(root))("metrics/planner.json")
+    if workspace:
+        planners.insert(0, json.loads(workspace))
+    Path(out).write_text(tables_markdown(runs, planners))
+    figures_dir = Path(figures_dir)
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(figures_dir / GALLERY_IMAGES, ignore_errors=True)  # images of experiments since removed
+    keyframe_figure(runs, figures_dir / KEYFRAME_FIGURE)
+    trained = training_videos(root)
+    showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE, trained)
+    showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE,
+                    trained)
+    (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY, trained))
+    return runs

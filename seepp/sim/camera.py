@@ -1,0 +1,40 @@
+"""Where the board's slots appear in a frame, from the board's pose and the fixed camera.
+
+Training only: it tells the board reader where it should have looked for each slot (an
+auxiliary target for its attention). Reading a frame never uses it: the reader finds
+the board in the pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet
+
+from seepp.core.grammar import N_SLOTS
+from seepp.sim.world import BOARD_SIZE, CAMERA_EYE, CAMERA_FOV, CAMERA_TARGET, CAMERA_UP, LETTER_THICKNESS, slot_center
+
+_VIEW = np.array(pybullet.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)).reshape(4, 4).T
+_PROJECTION = np.array(pybullet.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)).reshape(4, 4).T
+_SLOT_Z = BOARD_SIZE[2] + LETTER_THICKNESS / 2  # half-way up a letter lying on the board
+
+
+def _project(points: np.ndarray, image_size: int) -> np.ndarray:
+    """World points [m, 3] -> [m, 2] (row, column) in pixel-index coordinates: the centre
+    of pixel (i, j) is (i, j), as for numpy indices."""
+    clip = np.concatenate([points, np.ones((len(points), 1))], axis=1) @ (_PROJECTION @ _VIEW).T
+    ndc = clip[:, :3] / clip[:, 3:]
+    return np.stack([(1 - ndc[:, 1]) / 2 * image_size, (ndc[:, 0] + 1) / 2 * image_size], axis=1) - 0.5
+
+
+def slot_pixels(board_pose: dict, image_size: int) -> np.ndarray:
+    """[4, 2]: (row, column) of each slot's centre, left to right."""
+    points = np.array([[*slot_center(board_pose["x"], board_pose["y"], board_pose["yaw"], k), _SLOT_Z]
+                       for k in range(N_SLOTS)])
+    return _project(points, image_size)
+
+
+def object_pixels(objects: list[dict], image_size: int) -> np.ndarray:
+    """[m, 2]: (row, column) of each letter lying on the table at its (x, y) (the manifests'
+    objects column: where each letter starts)."""
+    points = np.array([[o["x"], o["y"], LETTER_THICKNESS / 2] for o in objects]).reshape(-1, 3)
+    return _project(points, image_size)

@@ -1,0 +1,30 @@
+"""DVC stage `planner_train`: the training side's plans -> models/planner (GPT-2), metrics/planner_train.json.
+
+It reads only the manifests' videos table (words, scenes, plans), never a frame and never
+the simulator, so moving the camera or the arm re-runs `planner_eval`, not this.
+"""
+
+from seepp.core.errors import run_or_exit
+from seepp.core.files import write_json
+from seepp.core.params import PlannerParams, load_params
+from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS
+from seepp.core.tracking import tracked_run
+from seepp.data.manifest import read_videos
+from seepp.data.splits import split_name, train_test
+from seepp.planner.train import train_planner
+
+
+def main():
+    params = load_params()
+    planner_params, split = PlannerParams.from_params(params), split_name(params)
+    train, _ = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
+    with tracked_run("planner_train", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
+        training = train_planner(train, planner_params, PLANNER_DIR, run)
+        run.log_metrics(training)
+    write_json(PLANNER_TRAIN_METRICS, {"split": split, **training})
+    print(f"planner_train: {training['steps']} steps on {training['examples']} plans, "
+          f"final loss {training['final_loss']:.4f}")
+
+
+if __name__ == "__main__":
+    run_or_exit(main)
