@@ -92,3 +92,8 @@ def git(tmp_path):
     run("config", "user.email", "t@t")
     run("config", "user.name", "t")
     return run
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: subprocesses, torchrun and kill-and-resume; `pytest -m 'not slow'` is "
+                                       "the quick loop, CI runs every test")

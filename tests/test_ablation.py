@@ -21,6 +21,7 @@ def test_every_model_on_every_split_named_by_both():
         combinations(["gpt4"], ["random"], ["keyframe"])
 
 
+@pytest.mark.slow
 def test_a_bad_model_is_one_line_and_exit_2():
     result = subprocess.run([sys.executable, "-m", "seepp.cli", "ablate", "--models", "csm,nope"], cwd=REPO,
                             capture_output=True, text=True)

@@ -11,6 +11,8 @@ from PIL import Image
 
 from tests.conftest import REPO
 
+pytestmark = pytest.mark.slow  # every test here runs the command in a subprocess
+
 
 def seepp(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "seepp.cli", *args], capture_output=True, text=True,
@@ -101,3 +103,21 @@ def test_bench_render_reports_both_modes(tmp_path, tiny_params):
     assert [r["mode"] for r in rows] == ["keyframe", "dense"]
     assert rows[0]["frames"] == 5 and rows[1]["frames"] == 1 + 4 * 2
     assert all(r["frames_per_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["plan", "Spell the word MAT3"], "not a 4-letter word"),
+    (["plan", "Spell the word MATE", "--num-plans", "0"], "--num-plans"),
+    (["plan", "Spell the word MATE", "--image", "nowhere.png"], "no such file"),
+    (["imagine", "Spell the word MAT3", "--seed", "1"], "not a 4-letter word"),
+    (["imagine", "Spell the word MATE"], "--scene VIDEO_ID or --seed N"),
+    (["read", "nowhere.png"], "no such file"),
+])
+def test_bad_arguments_are_answered_before_torch_or_pybullet_load(tmp_path, args, fragment):
+    """-X importtime lists every module the command imported: a wrong task or path must not wait for torch."""
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "seepp.cli", *args], capture_output=True,
+                            text=True, cwd=tmp_path, timeout=120)
+    imported = {line.split("|")[-1].strip() for line in result.stderr.splitlines() if line.startswith("import time:")}
+    said = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
+    assert result.returncode == 2 and len(said) == 1 and fragment in said[0], result.stderr[-500:]
+    assert not imported & {"torch", "pybullet", "transformers"}

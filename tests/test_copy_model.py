@@ -142,6 +142,7 @@ def test_a_trained_copy_model_imagines_deterministically(ci_video, trained_copy)
     assert all(np.abs(frames[:, t + 1].astype(int) - frames[:, t]).sum() > 0 for t in range(4))
 
 
+@pytest.mark.slow
 def test_resume_is_exact_for_the_copy_model(ci_video, tmp_path):
     data = ci_video["data"]
     params = replace(copy_params(ci_video["params"], epochs=3), checkpoint_every=2)

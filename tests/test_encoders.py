@@ -39,6 +39,7 @@ def test_cache_hits_return_the_same_tensor_without_running_the_encoder(tmp_path)
     assert again._model is None  # answered from the cache on disk
 
 
+@pytest.mark.slow
 def test_minilm_loads_offline():
     code = ("from seepp.text.encoders import MiniLMEncoder\n"
             "v = MiniLMEncoder(cache_dir=None).encode(['the purple F', 'the violet F', 'a stock market report'])\n"
@@ -96,6 +97,7 @@ def test_glyph_renders_and_scene_crops_carry_their_labels(ci_dataset):
     assert words == [v["word"] for v in test]
 
 
+@pytest.mark.slow
 def test_embed_cli_prints_the_nearest_objects(tmp_path):
     import json
 

@@ -14,7 +14,7 @@ from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percent
 from seepp.evaluation.video import evaluate_model, summarize
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
-from seepp.video.imagine import VideoPredictor
+from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.train import train_video
 
 PLAN = [parse_action(text) for text in (
@@ -124,10 +124,19 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
         mean, best = image["mean_over_samples"][name], image["best_of_n"][name]
         assert isinstance(mean, float) and (best >= mean if name != "mse" else best <= mean)
     assert image["mean_over_samples"]["lpips"] == "n/a"
-    assert [row["keyframe"] for row in curve] == [1, 2, 3, 4]
-    assert all(0 <= row[key] <= 100 for row in curve for key in ("letter", "color", "both"))
     assert metrics["ocr_vs_plan"]["all_keyframes"]["slots"] == 2 * 2 * (1 + 2 + 3 + 4)
-    assert 0 <= metrics["final_frame_letter"]["accuracy"] <= 100
+    # the curve and the final-frame letters, recounted here from what the OCR reads in each imagined sample
+    counts, finals = [], []
+    for i, video in enumerate(test):
+        truth = read_sequences(tiny_csm["frames"], [video], "keyframe").frames[0].permute(0, 2, 3, 1).numpy()
+        plan = [parse_action(text) for text in video["plan"]]
+        for sample in imagine(tiny_csm["predictor"], truth[0], video["task"], plan, 2, i):
+            readings = tiny_ocr["reader"].read(sample)
+            counts.append(keyframe_counts([r.board for r in readings[1:]], plan))
+            finals.append(final_letters(readings[-1].board, video["word"]))
+    assert curve == [{"keyframe": k + 1, **{key: percentages([c[k] for c in counts])[key]
+                                            for key in ("letter", "color", "both")}} for k in range(4)]
+    assert metrics["final_frame_letter"]["accuracy"] == round(100 * sum(finals) / (4 * len(finals)), 2)
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
 
 

@@ -114,3 +114,14 @@ def test_the_planner_trains_without_the_simulator():
     assert not any(d.startswith("seepp/sim") for d in stages["planner_train"]["deps"])
     assert "data/manifests/videos.parquet" in stages["planner_train"]["deps"]  # not the frames
     assert "seepp/sim" in stages["planner_eval"]["deps"]
+
+
+def test_the_readme_layout_table_says_what_each_layer_re_runs():
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    rows = [line.split(" | ") for line in (ROOT / "README.md").read_text().splitlines()
+            if line.startswith("| `") and line.split(" | ")[0].endswith("/`")]
+    assert [row[0].strip("|` /") for row in rows] == [folder for layer in LAYERS for folder in layer]
+    for row in rows:
+        layer = row[0].strip("|` /")
+        named = {part.strip("` |") for part in row[-1].split(",")} - {"nothing (no stage imports it)"}
+        assert named == {name for name, stage in stages.items() if f"seepp/{layer}" in stage["deps"]}, layer

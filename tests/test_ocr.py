@@ -16,6 +16,7 @@ from seepp.core.params import OcrParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.data.frames import decode_frame
 from seepp.data.keyframes import frame_set
+from seepp.nn.crops import images_to_tensor
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment, gaussian_blur
 from seepp.ocr.evaluate import board_scores, evaluate, inventory_scores
@@ -42,13 +43,19 @@ def test_tiny_run_beats_chance_on_held_out_videos(tiny_ocr):
     assert board["empty_slots_read_empty"] > 90
 
 
-def test_reads_a_training_keyframe_exactly(tiny_ocr):
-    keyframes = frame_set(tiny_ocr["frames"], tiny_ocr["train"][:1], keyframes_only=True)
-    final = keyframes.images[-1:]  # the word spelled on the board
-    reading = tiny_ocr["reader"].read(final)[0]
-    truth = [Obj(c["color"], c["letter"]) for c in keyframes.boards[-1]]
-    assert list(reading.board) == truth
-    assert reading.word == tiny_ocr["train"][0]["word"]
+def test_reads_the_spelled_board_of_scenes_it_never_saw(tiny_ocr, world):
+    """Fresh scenes, rendered here, each word spelled by the scripted policy: the final board read slot by
+    slot. The ci-sized OCR (seconds of training) reads a third of them; chance is 1 slot in 156."""
+    rng = np.random.default_rng(2024)
+    hits = slots = 0
+    for word in ("MOTH", "BARK", "LUCK", "DIVE"):
+        scene = sample_scene(word, COLORS, frozenset(), rng)
+        episode = run_episode(world, scene, plan_actions(scene.word_objects, sample_order(rng)), 1, dense=False)
+        final = episode.frames[-1]
+        reading = tiny_ocr["reader"].read(final.image[None])[0]
+        hits += sum(read == truth for read, truth in zip(reading.board, final.board))
+        slots += len(final.board)
+    assert hits >= slots / 4, (hits, slots)
 
 
 def test_a_fresh_scene_with_an_empty_board_reads_empty(tiny_ocr, world):
@@ -61,9 +68,13 @@ def test_a_fresh_scene_with_an_empty_board_reads_empty(tiny_ocr, world):
     assert reading.board == (None,) * 4 and reading.word == "...."
 
 
-def test_checkpoint_loads_as_weights_only(tiny_ocr):
+def test_the_checkpoint_alone_rebuilds_the_reader_with_weights_only(tiny_ocr):
+    """No pickled code: torch's weights_only loader rebuilds a net that reads held-out frames as the reader does."""
     checkpoint = torch.load(tiny_ocr["dir"] / ocr_model.CHECKPOINT, weights_only=True)
-    assert set(checkpoint) >= {"config", "state_dict"}
+    net = ocr_model.OcrNet(**checkpoint["config"])
+    net.load_state_dict(checkpoint["state_dict"])
+    frames = frame_set(tiny_ocr["frames"], tiny_ocr["test"], keyframes_only=True).images
+    assert ocr_model.read(net.eval(), images_to_tensor(frames)) == tiny_ocr["reader"].read(frames)
 
 
 def test_slot_and_letter_positions_match_the_rendered_pixels(world):
@@ -145,6 +156,7 @@ def _seepp(*args, cwd=REPO):
     return subprocess.run([sys.executable, "-m", "seepp.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_read_cli_on_a_dataset_frame(tiny_ocr, tmp_path):
     row = next(r for r in tiny_ocr["frames"].to_pylist()
                if r["video_id"] == tiny_ocr["train"][0]["video_id"] and r["keyframe_index"] == 4)
@@ -169,6 +181,7 @@ def test_read_cli_on_a_dataset_frame(tiny_ocr, tmp_path):
     (lambda p: Image.new("RGB", (64, 48)).save(p, format="PNG"), "not square"),
     (lambda p: None, "no such file"),
 ])
+@pytest.mark.slow
 def test_read_cli_refuses_bad_images_in_one_line(tiny_ocr, tmp_path, make, fragment):
     path = tmp_path / "input.png"
     make(path)
@@ -178,6 +191,7 @@ def test_read_cli_refuses_bad_images_in_one_line(tiny_ocr, tmp_path, make, fragm
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 def test_read_without_a_model_says_how_to_train_it(tmp_path):
     png = tmp_path / "frame.png"
     Image.new("RGB", (64, 64)).save(png)
@@ -185,6 +199,7 @@ def test_read_without_a_model_says_how_to_train_it(tmp_path):
     assert result.returncode == 2 and "dvc repro ocr" in result.stderr
 
 
+@pytest.mark.slow
 def test_plan_from_an_image_uses_the_ocr_inventory(tiny_ocr, tmp_path):
     """`seepp plan --image` lists the scene the OCR reads; a word it cannot spell there is one line."""
     video = tiny_ocr["train"][0]
@@ -197,6 +212,7 @@ def test_plan_from_an_image_uses_the_ocr_inventory(tiny_ocr, tmp_path):
     assert both.returncode == 2 and "not both" in both.stderr
 
 
+@pytest.mark.slow
 def test_bench_ocr_reports_both_batch_sizes(tiny_ocr, ci_dataset):
     result = _seepp("bench", "ocr", "--model", tiny_ocr["dir"], "--manifests", ci_dataset, "--frames", 8, "--json")
     assert result.returncode == 0, result.stderr

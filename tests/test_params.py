@@ -77,6 +77,7 @@ def test_a_bad_key_or_value_is_one_line_naming_it(default_params, path, value, m
         check_params(params)
 
 
+@pytest.mark.slow
 def test_a_typo_set_with_dvc_exp_run_stops_the_stage_at_once(tmp_path, default_params):
     """`dvc exp run -S video.rnn_sise=64` writes the key into params.yaml; the stage must not train on the defaults."""
     params = copy.deepcopy(default_params)

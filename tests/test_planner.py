@@ -99,10 +99,13 @@ def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
     planner, videos, info = tiny_planner
     assert info["examples"] == 40 * 8  # every policy-valid order of each scene
     assert planner.scene_aware
-    plans = [planner.plan(v["word"], video_objects(v))[0] for v in videos[:10]]
-    parsed = [p for p in plans if p is not None]
-    assert len(parsed) >= 8
-    assert all(len(p) == 4 for p in parsed)
+    # free decoding, the language model alone, has learned the grammar's templates ...
+    free = [planner.plan(v["word"], video_objects(v), constrained=False)[0] for v in videos[:10]]
+    assert sum(p is not None for p in free) >= 8
+    # ... but not yet to spell (60 steps); constrained decoding makes every plan valid
+    constrained = [planner.plan(v["word"], video_objects(v))[0] for v in videos[:10]]
+    valid = lambda plans: sum(p is not None and is_valid(v["word"], p) for v, p in zip(videos, plans))  # noqa: E731
+    assert valid(free) < valid(constrained) == 10
 
 
 def test_constrained_decoding_only_writes_valid_plans(tiny_planner):
@@ -136,8 +139,12 @@ def test_sampling_gives_several_plans(tiny_planner):
     from seepp.data.manifest import video_objects
 
     planner, videos, _ = tiny_planner
-    plans = planner.plan(videos[0]["word"], video_objects(videos[0]), n=4, seed=1)
-    assert len(plans) == 4
+    word, scene = videos[0]["word"], video_objects(videos[0])
+    plans = planner.plan(word, scene, n=4, seed=1)
+    assert plans == planner.plan(word, scene, n=4, seed=1)  # the seed fixes the samples
+    texts = {tuple(a.text for a in p) for p in plans}
+    assert len(texts) > 1  # samples, not four copies of the greedy plan
+    assert all(is_valid(word, p) for p in plans)  # constrained decoding holds for every sample
 
 
 def seepp(*args):
@@ -145,6 +152,7 @@ def seepp(*args):
                           timeout=120)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["Spell the word MAT3", "Spell the word MATES", "Write the word MATE", ""])
 def test_plan_rejects_bad_tasks(task):
     result = seepp("plan", task)
@@ -152,11 +160,13 @@ def test_plan_rejects_bad_tasks(task):
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 def test_plan_without_a_model_says_how_to_train_it(tmp_path):
     result = seepp("plan", "Spell the word MATE", "--model", str(tmp_path / "none"))
-    assert result.returncode == 2 and "dvc repro planner" in result.stderr
+    assert result.returncode == 2 and "dvc repro planner_train" in result.stderr
 
 
+@pytest.mark.slow
 def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as pq

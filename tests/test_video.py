@@ -179,6 +179,7 @@ def _seepp(*args, cwd=REPO):
                           cwd=cwd, check=False)
 
 
+@pytest.mark.slow
 def test_imagine_command(ci_dataset, ci_video, trained, tmp_path):
     from PIL import Image
 
@@ -208,10 +209,11 @@ def test_imagine_command(ci_dataset, ci_video, trained, tmp_path):
     assert no_model.returncode == 2 and "dvc repro train" in no_model.stderr
     no_planner = _seepp("imagine", video["task"], "--seed", 1, "--out", tmp_path / "x.gif",
                         "--model", trained["csm"]["dir"], "--planner", tmp_path / "none")
-    assert no_planner.returncode == 2 and "dvc repro planner" in no_planner.stderr
+    assert no_planner.returncode == 2 and "dvc repro planner_train" in no_planner.stderr
     assert not (tmp_path / "bad.gif").exists() and not (tmp_path / "x.gif").exists()
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
     data = ci_video["data"]
     params = tiny(ci_video["params"], "ecsm", epochs=3, checkpoint_every=2)
@@ -232,6 +234,7 @@ def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
     assert all(torch.allclose(a[k].float(), b[k].float()) for k in a)
 
 
+@pytest.mark.slow
 def test_a_killed_training_process_resumes_where_its_checkpoint_left_off(ci_dataset, tmp_path):
     """SIGKILL a real training process once it has checkpointed; run it again to the end."""
     import signal
@@ -257,6 +260,7 @@ def test_a_killed_training_process_resumes_where_its_checkpoint_left_off(ci_data
     assert [h[0] for h in state["history"]] == list(range(1, state["steps"] + 1))  # no step lost or repeated
 
 
+@pytest.mark.slow
 def test_two_gloo_processes_train_as_one(ci_dataset, ci_params, tmp_path):
     """torchrun --nproc_per_node 2 on the stage's own loop, against one process."""
     script = tmp_path / "ddp.py"

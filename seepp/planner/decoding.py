@@ -103,7 +103,7 @@ class Planner:
         quiet_transformers()
         model_dir = Path(model_dir)
         if not (model_dir / "config.json").is_file():
-            raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner`")
+            raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner_train`")
         self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
         self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
         self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
