@@ -1,19 +1,38 @@
-# The key metrics and their floors: `seepp check` fails CI when one is below (or missing).
+# CI's rules, read by `seepp check` (seepp/experiments/gate.py): each broken one fails CI.
 # What the runs scored: .ci/baseline.json (the ci profile) and the committed metrics/ (default profile).
-ci:  # the run CI has just made, on the ci profile (24 videos, seconds of training)
+exact:  # equal to the baseline's: rendering is deterministic, so a changed dataset needs a new baseline
+  metrics/data.json: [content_hash, videos, frames, keyframes, words]
+ci:  # learning floors for the run CI has just made (ci profile: 24 videos, seconds of training)
   metrics/planner.json:
     constrained.test_words.task_success: 100  # grammar-constrained decoding always spells the word
+    free.unparsed_plans: {max: 0}  # the language model alone has learned to write the grammar's templates
   metrics/ocr.json:
-    clean.board.all_slots.both: 70  # the OCR on ground-truth test keyframes (ci scored 82.5)
-  # The video model's numbers: at ci's scale (12 training steps) it finds no letter (0%), so its floors are
-  # on the committed default-profile run below; the diff still shows the ci numbers.
-committed:  # the default profile's results as committed (HEAD), which dvc.lock vouches for
+    clean.board.occupied_slots.both: 40  # letters on the board read right (ci scored 65; chance is 1 in 156)
+    clean.board.empty_slots_read_empty: 80  # and empty slots read empty (ci scored 100)
+  metrics/text_encoder.json:
+    pretraining.final_loss: {below: pretraining.first_loss, by: 0.1}  # the glyph CLIP learns (ci: 4.63 -> 3.70)
+  # The video model at ci's scale (12 training steps) finds no letter (0%): its floors are on the committed
+  # default-profile run below; its image metrics are held to the baseline by the tolerances.
+tolerance:  # how far the run may move from the baseline (the same code on another machine: float noise)
+  metrics/planner.json:
+    free.test_words.action_success: {drop: 12.5}  # one step of the 2 test words' 8
+  metrics/ocr.json:
+    clean.board.occupied_slots.both: {drop: 15}
+    clean.inventory.f1: {drop: 15}
+  metrics/text_encoder.json:
+    pretraining.final_loss: {rise: 0.3}
+  metrics/train.json:
+    final_mse: {rise: 0.001}
+  metrics/video.json:
+    image_vs_truth.mean_over_samples.ssim: {drop: 0.05}
+    image_vs_truth.mean_over_samples.psnr: {drop: 2}
+committed:  # the default profile's results as committed (HEAD); the gate also checks dvc.lock against the tree
   metrics/planner.json:
     constrained.test_words.task_success: 100
     free.test_words.task_success: 86.99  # the paper's blind GPT-2-medium planner
   metrics/ocr.json:
-    clean.board.all_slots.both: 95
+    clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 3.85  # 1 in 26: the imagined boards must beat reading letters at random
+    final_frame_letter.accuracy: 90  # ecsm_copy: 97.69 (95 % Wilson 96.45-98.50 over 864 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.862

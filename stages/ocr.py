@@ -32,8 +32,10 @@ def main():
         run.log_metrics(metrics)
     write_json(OCR_METRICS, metrics)
     write_json(OCR_BLUR_PLOT, blur_curve)
-    board = metrics["clean"]["board"]["all_slots"]
-    print(f"ocr: per-slot letter {board['letter']}%, color {board['color']}% on {board['slots']} test slots; "
+    board = metrics["clean"]["board"]
+    occupied = board["occupied_slots"]  # the headline: empty slots (half of them) are read right far more easily
+    print(f"ocr: letters on the board: letter {occupied['letter']}%, color {occupied['color']}% of {occupied['slots']} "
+          f"occupied test slots; empty slots read empty {board['empty_slots_read_empty']}%; "
           f"inventory exact match {metrics['clean']['inventory']['exact_match']}%")
 
 

@@ -1,5 +1,6 @@
 """`seepp ablate`'s pieces (the experiments it queues, the runs it saves from their git refs) and CI's gate."""
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -60,38 +61,67 @@ def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):
     assert (out / "metrics" / "video.json").is_file()  # the saved run is kept
 
 
-def test_the_gate_diffs_against_the_baseline_and_holds_each_floor(tmp_path):
+def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
     from seepp.experiments.gate import check, write_baseline
 
     def git(*args):
-        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+        subprocess.run(["git", "-c", "user.email=t@t", "-c", "user.name=t", *args], cwd=tmp_path, check=True,
+                       capture_output=True)
 
-    (tmp_path / "dvc.yaml").write_text("stages:\n  planner:\n    cmd: x\n    metrics:\n      - metrics/planner.json:\n"
-                                       "          cache: false\n  evaluate:\n    cmd: y\n    metrics:\n"
-                                       "      - metrics/video.json\n")
-    (tmp_path / "metrics").mkdir()
-    planner = tmp_path / "metrics" / "planner.json"
-    planner.write_text(json.dumps({"constrained": {"task_success": 100.0, "words": 2}, "split": "random"}))
-    (tmp_path / "metrics" / "video.json").write_text(json.dumps({"final_frame_letter": {"accuracy": 4.17},
-                                                                 "per_keyframe": [{"letter": 1.5}], "ok": True}))
+    def write(name, value):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(value if isinstance(value, str) else json.dumps(value))
+
+    write("dvc.yaml", "stages:\n  planner:\n    cmd: x\n    deps: [stages/x.py]\n    params: [seed]\n"
+                      "    metrics:\n      - metrics/planner.json:\n          cache: false\n"
+                      "  evaluate:\n    cmd: y\n    metrics:\n      - metrics/video.json\n")
+    write("stages/x.py", "print('x')\n")
+    write("params.yaml", "seed: 0\n")
+    md5 = hashlib.md5(b"print('x')\n").hexdigest()
+    write("dvc.lock", f"schema: '2.0'\nstages:\n  planner:\n    cmd: x\n    deps:\n    - path: stages/x.py\n"
+                      f"      md5: {md5}\n    params:\n      params.yaml:\n        seed: 0\n  evaluate:\n    cmd: y\n")
+    write("metrics/planner.json", {"constrained": {"task_success": 100.0, "words": 2}, "split": "random",
+                                   "hash": "abc", "seconds": 3.0})
+    write("metrics/video.json", {"final_frame_letter": {"accuracy": 4.17}, "per_keyframe": [{"letter": 1.5}],
+                                 "loss": {"first": 2.0, "final": 1.0}, "ok": True})
     git("init", "-q")
-    git("-c", "user.email=t@t", "-c", "user.name=t", "commit", "-q", "--allow-empty", "-m", "base")
     git("add", ".")
-    git("-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qm", "committed results")
+    git("commit", "-qm", "committed results")
     baseline = write_baseline(tmp_path, tmp_path / "baseline.json")
-    assert baseline["metrics"]["metrics/video.json"] == {"final_frame_letter.accuracy": 4.17,
-                                                          "per_keyframe.0.letter": 1.5}
+    assert baseline["metrics"]["metrics/video.json"] == {"final_frame_letter.accuracy": 4.17, "loss.first": 2.0,
+                                                          "loss.final": 1.0, "per_keyframe.0.letter": 1.5}
     floors = tmp_path / "floors.yaml"
-    floors.write_text("ci:\n  metrics/planner.json:\n    constrained.task_success: 100\n"
+    floors.write_text("exact:\n  metrics/planner.json: [hash]\n"
+                      "ci:\n  metrics/planner.json:\n    constrained.task_success: 100\n"
+                      "  metrics/video.json:\n    loss.final: {below: loss.first, by: 0.25}\n"
+                      "    per_keyframe.*.letter: {max: 2}\n"
+                      "tolerance:\n  metrics/video.json:\n    final_frame_letter.accuracy: {drop: 1}\n"
                       "committed:\n  metrics/video.json:\n    final_frame_letter.accuracy: 3.85\n")
     assert check(tmp_path, tmp_path / "baseline.json", floors) == ([], [])
 
-    planner.write_text(json.dumps({"constrained": {"task_success": 50.0, "words": 2}}))  # a worse run
+    # a worse run: each rule it breaks is a line; a timing that moved is not a change
+    write("metrics/planner.json", {"constrained": {"task_success": 50.0, "words": 2}, "hash": "abd", "seconds": 9})
+    write("metrics/video.json", {"final_frame_letter": {"accuracy": 2.0}, "per_keyframe": [{"letter": 2.5}],
+                                 "loss": {"first": 2.0, "final": 1.9}})
     moved, broken = check(tmp_path, tmp_path / "baseline.json", floors)
-    assert moved == [{"file": "metrics/planner.json", "key": "constrained.task_success", "old": 100.0, "new": 50.0,
-                      "change": -50.0}]
-    assert broken == ["this run: metrics/planner.json constrained.task_success = 50.0, below its floor 100"]
+    assert [(row["key"], row["change"]) for row in moved] == [
+        ("constrained.task_success", -50.0), ("final_frame_letter.accuracy", -2.17), ("loss.final", 0.9),
+        ("per_keyframe.0.letter", 1.0)]
+    assert broken == [
+        "this run: metrics/planner.json hash = 'abd', the baseline's is 'abc' (it must be equal: if the change is "
+        "meant, `seepp check --update` in the same commit)",
+        "this run: metrics/planner.json constrained.task_success = 50.0, below its floor 100",
+        "this run: metrics/video.json loss.final = 1.9, not below loss.first = 2.0 by 25%",
+        "this run: metrics/video.json per_keyframe.0.letter = 2.5, above its ceiling 2",
+        "this run: metrics/video.json final_frame_letter.accuracy fell from 4.17 to 2.0, more than its tolerance 1"]
+
+    # the committed results: their floors, and a dvc.lock that must match the committed code and params
     floors.write_text("committed:\n  metrics/video.json:\n    final_frame_letter.accuracy: 5\n    gone: 1\n")
+    write("stages/x.py", "print('changed, never run')\n")
+    write("params.yaml", "seed: 1\n")
+    git("commit", "-qam", "code and params changed without re-running the stage")
     assert check(tmp_path, tmp_path / "baseline.json", floors)[1] == [
-        "committed results (HEAD): metrics/video.json final_frame_letter.accuracy = 4.17, below its floor 5",
-        "committed results (HEAD): metrics/video.json gone is missing (floor 1)"]
+        "committed results (HEAD): metrics/video.json final_frame_letter.accuracy = 2.0, below its floor 5",
+        "committed results (HEAD): metrics/video.json gone is missing (floor 1)",
+        "committed dvc.lock: planner ran with another stages/x.py than the committed one",
+        "committed dvc.lock: planner ran with seed = 0, params.yaml says 1"]

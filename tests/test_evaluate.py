@@ -97,7 +97,7 @@ class TruthPlanner:
     def __init__(self, videos):
         self.plans = {v["word"]: [parse_action(t) for t in v["plan"]] for v in videos}
 
-    def plan(self, word, scene):
+    def plan(self, word, scene, constrained=True):
         return [self.plans[word]]
 
 
@@ -137,7 +137,35 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
     assert curve == [{"keyframe": k + 1, **{key: percentages([c[k] for c in counts])[key]
                                             for key in ("letter", "color", "both")}} for k in range(4)]
     assert metrics["final_frame_letter"]["accuracy"] == round(100 * sum(finals) / (4 * len(finals)), 2)
+    # the do-nothing baseline: the initial frame throughout, scored the same two ways
+    baseline = metrics["copy_initial"]
+    ssims = [np.mean([ssim(truth[0], truth[t]) for t in range(1, 5)]) for truth in
+             (read_sequences(tiny_csm["frames"], [v], "keyframe").frames[0].permute(0, 2, 3, 1).numpy() for v in test)]
+    assert baseline["image_vs_truth"]["mean_over_samples"]["ssim"] == round(float(np.mean(ssims)), 5)
+    assert baseline["per_keyframe"][-1]["both"] == 0.0  # the initial board holds none of the planned letters
+    # the other feeds: a planner that always hands back the true plan makes them equal to the headline
+    assert set(metrics["pipelines"]) == {"free_true_objects", "constrained_read_objects"}
+    for pipeline in metrics["pipelines"].values():
+        assert pipeline["per_keyframe"] == metrics["ocr_vs_plan"]["per_keyframe"]
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
+
+
+class SloppyPlanner(TruthPlanner):
+    """Free decoding that places the first letter twice: a plan that parses but cannot be done."""
+
+    def plan(self, word, scene, constrained=True):
+        (plan,) = super().plan(word, scene)
+        return [plan] if constrained else [[plan[0], *plan[:3]]]
+
+
+def test_a_free_plan_that_cannot_be_done_is_counted_not_scored(tiny_csm, tiny_ocr):
+    test = tiny_csm["test"][:2]
+    metrics, _, _ = evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], SloppyPlanner(test), test,
+                                   tiny_csm["frames"], n_samples=1, seed=0, lpips=None)
+    free = metrics["pipelines"]["free_true_objects"]
+    assert free["plans_not_executable"] == 2 and free["per_keyframe"] == "n/a"
+    headline = metrics["ocr_vs_plan"]
+    assert headline["plans_not_executable"] == 0 and isinstance(headline["per_keyframe"], list)
 
 
 def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeypatch):

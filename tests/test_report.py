@@ -34,6 +34,20 @@ VIDEO = {
 }
 NOPLAN = {**copy.deepcopy(VIDEO), "model": "svg_lp", "ocr_vs_plan": {"per_keyframe": "n/a"},
           "final_frame_letter": {"accuracy": 1.5}}
+# a run evaluated by today's evaluate stage: slot counts, spreads, the copy-initial baseline, the other feeds
+CURVE = [{"keyframe": k, "slots": 2 * k, "letter": 50.0, "color": 100.0, "both": 50.0} for k in (1, 2, 3, 4)]
+NOW = {**copy.deepcopy(VIDEO), "model": "ecsm_copy",
+       "ocr_vs_plan": {"per_keyframe": CURVE}, "final_frame_letter": {"slots": 8, "accuracy": 50.0},
+       "copy_initial": {"image_vs_truth": {"mean_over_samples": {"mse": 0.006, "psnr": 22.8, "ssim": 0.862,
+                                                                "lpips": "n/a", "cvvdp_jod": 6.5},
+                                          "std_over_videos": {"mse": 0.001, "psnr": 0.5, "ssim": 0.01,
+                                                              "lpips": "n/a", "cvvdp_jod": 0.2}},
+                        "per_keyframe": [{**row, "letter": 0.0, "color": 0.0, "both": 0.0} for row in CURVE],
+                        "final_frame_letter": {"slots": 8, "accuracy": 0.0}},
+       "pipelines": {"free_true_objects": {"per_keyframe": [{**row, "both": 25.0} for row in CURVE],
+                                           "final_frame_letter": {"slots": 8, "accuracy": 25.0}}}}
+NOW["image_vs_truth"]["std_over_videos"] = {"mse": 0.0001, "psnr": 0.1, "ssim": 0.002, "lpips": "n/a",
+                                            "cvvdp_jod": 0.05}
 PLANNER = {"split": "random", "paper": {"action_success": 93.72, "task_success": 86.99}, **{
     decoding: {"test_words": {"action_success": a, "task_success": t}, "novel_test_words": {"task_success": n},
                "simulator_spelled": s} for decoding, a, t, n, s in (("free", 96.76, 94.44, 94.29, 3.7),
@@ -52,9 +66,30 @@ def test_table_one_rows_and_the_paper():
 
 def test_table_two_final_keyframe_or_word_letters():
     lines = table_two([Run("exp-a", NOPLAN, "experiment"), Run("workspace", VIDEO)]).splitlines()
-    assert lines[2] == "| See-PP (ECSM) | random | keyframe | workspace | 34.00 | 9.00 | 5.00 |"  # keyframe 4
-    assert lines[3] == "| SVG-LP | random | keyframe | exp-a | n/a | 1.50 | n/a |"
+    assert lines[2] == "| chance (a letter and a color at random) | any | any | n/a | n/a | 16.67 | 3.85 | 0.64 |"
+    # a run saved before slot counts were recorded: the percentages alone (keyframe 4)
+    assert lines[3] == ("| See-PP (ECSM) | random | keyframe | workspace | constrained, true objects | 34.00 | 9.00 "
+                        "| 5.00 |")
+    assert lines[4] == "| SVG-LP | random | keyframe | exp-a | none: told no plan | n/a | 1.50 | n/a |"
     assert f"| {PAPER_TABLE_II['ecsm']['color']:.3f}" in "\n".join(lines)
+
+
+def test_table_two_intervals_baselines_and_what_fed_the_planner():
+    lines = table_two([Run("workspace", NOW)]).splitlines()
+    assert lines[3] == ("| copy the initial frame (no model) | random | keyframe | from workspace | constrained, true "
+                        "objects | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 |")
+    assert lines[4] == ("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | constrained, true objects "
+                        "| 100.00 [67.56, 100.00] of 8 | 50.00 [21.52, 78.48] of 8 | 50.00 [21.52, 78.48] of 8 |")
+    assert lines[5] == ("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | free, true objects "
+                        "| 100.00 [67.56, 100.00] of 8 | 50.00 [21.52, 78.48] of 8 | 25.00 [7.15, 59.07] of 8 |")
+
+
+def test_table_one_has_the_copy_initial_baseline_and_spreads():
+    lines = table_one([Run("workspace", NOW)]).splitlines()
+    assert lines[2] == ("| copy the initial frame (no model) | random | keyframe | from workspace | 0.00600 ± 0.00100 "
+                        "| 22.80 ± 0.50 | 0.862 ± 0.010 | n/a | 6.50 ± 0.20 | n/a |")
+    assert lines[3].startswith("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | 0.00507 ± 0.00010 "
+                               "(0.00505) | 23.24 ± 0.10 (23.26) |")
 
 
 def test_one_row_per_model_split_and_mode_the_workspace_first():
@@ -69,8 +104,10 @@ def test_one_row_per_model_split_and_mode_the_workspace_first():
 
 def test_markdown_has_every_table():
     text = tables_markdown([Run("workspace", VIDEO)], [PLANNER, {**PLANNER, "split": "unseen"}, PLANNER])
-    assert text.count("\n| model |") == 2 and "| See-PP, constrained decoding (random split) | 100.0 |" in text
-    assert text.count("decoding (random split)") == 2 and text.count("decoding (unseen split)") == 2
+    assert text.count("\n| model |") == 2
+    assert "| See-PP, free decoding: the language model alone (random split) | 3.7 | 94.44 | 94.29 | 96.76 |" in text
+    assert "| See-PP, constrained decoding: valid by construction (random split) | 100.0 |" in text
+    assert text.count("(random split) |") == 2 and text.count("(unseen split) |") == 2
     assert "*Each cell:" in text and "*The planner plans" in text
 
 
@@ -91,16 +128,21 @@ def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
     import matplotlib.axes
     from PIL import Image
 
-    drawn = []
-    plot = matplotlib.axes.Axes.plot
-    monkeypatch.setattr(matplotlib.axes.Axes, "plot",
-                        lambda self, *a, **k: drawn.append(k["label"]) or plot(self, *a, **k))
+    drawn, chance = [], []
+    errorbar, axhline = matplotlib.axes.Axes.errorbar, matplotlib.axes.Axes.axhline
+    monkeypatch.setattr(matplotlib.axes.Axes, "errorbar", lambda self, *a, **k: drawn.append(
+        (k["label"], None if k["yerr"] is None else [round(v, 2) for v in k["yerr"][0]])) or errorbar(self, *a, **k))
+    monkeypatch.setattr(matplotlib.axes.Axes, "axhline", lambda self, y, **k: chance.append(round(y, 2))
+                        or axhline(self, y, **k))
     unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
-    runs = [Run("workspace", VIDEO), Run("exp", unseen, "experiment"), Run("exp2", NOPLAN, "experiment")]
+    runs = [Run("workspace", NOW), Run("exp", unseen, "experiment"), Run("exp2", NOPLAN, "experiment")]
     keyframe_figure(runs, tmp_path / "fig.png")
-    assert drawn == ["See-PP (ECSM), random", "See-PP (ECSM), unseen"] * 3  # 3 panels; SVG-LP has no plan
+    # 3 panels; SVG-LP has no plan; the run saved before slot counts has no error bars
+    assert [label for label, _ in drawn] == ["See-PP copy (ECSM + copy head), random", "See-PP (ECSM), unseen"] * 3
+    assert drawn[1][1] is None and drawn[0][1] == [65.76, 48.99, 39.03, 32.44]
+    assert chance == [16.67, 3.85, 0.64]
     with Image.open(tmp_path / "fig.png") as image:
-        assert image.size == (1000, 320)
+        assert image.size == (1000, 340)
 
 
 PARAMS = {"seed": 0, "split": "random", "model": "ecsm", "data": {"n_videos": 600}, "video": {"mode": "keyframe"}}
@@ -194,3 +236,11 @@ def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
     wider = {**workspace, "video": {**workspace["video"], "copy": {"width": 32}}}
     assert _shared_params(yaml.safe_dump(wider), "ecsm_copy") != _shared_params(yaml.safe_dump(workspace), "ecsm_copy")
     assert _shared_params(old, "csm") != _shared_params(yaml.safe_dump({**workspace, "seed": 1}), "csm")
+
+
+def test_wilson_intervals_stay_inside_0_to_100_and_match_a_known_value():
+    from seepp.report.report import wilson
+
+    assert wilson(844, 864) == (96.45, 98.5)  # ecsm_copy's final keyframe, random split
+    assert wilson(0, 8) == (0.0, 32.44) and wilson(8, 8) == (67.56, 100.0)
+    assert wilson(0, 0) is None

@@ -61,9 +61,10 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
 @app.command()
 def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
           baseline: Path = typer.Option(BASELINE, help="the committed baseline"),
-          floors: Path = typer.Option(FLOORS, help="the key metrics' floors")):
-    """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline, and whether the key
-    metrics (planner task success, OCR on the ground truth, ECSM's final-frame letters) keep their floors."""
+          floors: Path = typer.Option(FLOORS, help="the rules: exact values, floors, tolerances")):
+    """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline; the rules of
+    .ci/floors.yaml (the dataset's hash, learning floors, tolerances, the committed results' floors); and the
+    committed dvc.lock against the committed code. Exit 2 when anything is broken."""
     from seepp.experiments.gate import check as run_check
     from seepp.experiments.gate import write_baseline
 
@@ -85,8 +86,8 @@ def check(update: bool = typer.Option(False, "--update", help="write the baselin
     for line in broken:
         typer.echo(line, err=True)
     if broken:
-        raise SeeppError(f"{len(broken)} key metric(s) below their floors in {floors}")
-    typer.echo(f"every key metric keeps its floor ({floors})")
+        raise SeeppError(f"{len(broken)} rule(s) broken (the lines above; rules in {floors})")
+    typer.echo(f"every rule holds ({floors}) and the committed dvc.lock matches the committed code")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})

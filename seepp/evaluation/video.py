@@ -7,14 +7,19 @@ Two passes per test video:
   habit: per video, the sample best on that metric), both labelled;
 - the planner's plan (the full See-PP pipeline): imagine, let the OCR read each imagined
   keyframe, score it against the plan (seepp.evaluation.plan_scores). Models told no plan
-  imagine the same way and are scored on the final frame's letters alone.
+  imagine the same way and are scored on the final frame's letters alone. The planner is
+  fed as FEEDS says: the headline (`ocr_vs_plan`) with grammar-constrained decoding on the
+  scene's true objects, and `pipelines` as a user runs it, free decoding and from pixels;
+And the baseline every model must beat: copying the initial frame as every predicted frame,
+scored the same two ways (`copy_initial`; the OCR reading the unchanged initial board must
+come out near 0 % against the plan: a check of the judge).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, parse_action
+from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, GrammarError, execute_plan, parse_action
 from seepp.core.numbers import percent
 from seepp.data.manifest import video_objects
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
@@ -63,17 +68,55 @@ def per_frame_means(per_video: list[dict[str, np.ndarray]]) -> list[dict]:
 
 
 def summarize(per_video: list[dict[str, np.ndarray]]) -> dict:
-    """per video: metric -> [S] per-sample scores (a video's mean over its frames)."""
-    out = {"mean_over_samples": {}, "best_of_n": {}}
+    """per video: metric -> [S] per-sample scores (a video's mean over its frames). The spread is the
+    standard deviation over test videos of their mean over samples."""
+    out = {"mean_over_samples": {}, "best_of_n": {}, "std_over_videos": {}}
     for name, higher in HIGHER_IS_BETTER.items():
         values = [v[name] for v in per_video if name in v and not np.isnan(v[name]).all()]
         if not values:
-            out["mean_over_samples"][name] = out["best_of_n"][name] = "n/a"
+            out["mean_over_samples"][name] = out["best_of_n"][name] = out["std_over_videos"][name] = "n/a"
             continue
         best = [np.nanmax(v) if higher else np.nanmin(v) for v in values]
         out["mean_over_samples"][name] = round(float(np.mean([np.nanmean(v) for v in values])), 5)
         out["best_of_n"][name] = round(float(np.mean(best)), 5)
+        out["std_over_videos"][name] = round(float(np.std([np.nanmean(v) for v in values])), 5)
     return out
+
+
+# What the planner is given and how it decodes, for each way the pipeline is scored.
+FEEDS = {
+    "constrained_true_objects": ("grammar-constrained decoding, given the scene's true objects", True, False),
+    "free_true_objects": ("free decoding (the language model alone), given the scene's true objects", False, False),
+    "constrained_read_objects": ("grammar-constrained decoding, given the objects the OCR lists in the initial "
+                                 "frame (as `seepp plan --image` does): the pipeline from pixels", True, True),
+}
+HEADLINE_FEED = "constrained_true_objects"
+
+
+class _Tally:
+    """The OCR's readings of one feed's imagined keyframes, summed over test videos."""
+
+    def __init__(self):
+        self.counts, self.finals, self.unplanned, self.unexecutable = [], [], 0, 0
+
+    def add(self, reader, videos: np.ndarray, keyframes: list[int], plan, word: str) -> None:
+        for sample in videos:
+            readings = reader.read(sample[keyframes])
+            if plan is not None:
+                self.counts.append(keyframe_counts([r.board for r in readings[1:]], plan))
+            self.finals.append(final_letters(readings[-1].board, word))
+
+    def curve(self) -> list[dict]:
+        return [{"keyframe": k + 1, **{key: row[key] for key in ("slots", "letter", "color", "both")}}
+                for k in range(N_SLOTS) for row in [percentages([c[k] for c in self.counts])]]
+
+    def scores(self, how: str) -> dict:
+        return {"how": how, "per_keyframe": self.curve() if self.counts else "n/a",
+                "all_keyframes": percentages([c for video in self.counts for c in video]) if self.counts else "n/a",
+                "plans_not_parsed": self.unplanned,
+                "plans_not_executable": self.unexecutable,  # free decoding: a step that cannot be done (left out)
+                "final_frame_letter": {"slots": N_SLOTS * len(self.finals),
+                                       "accuracy": percent(sum(self.finals), N_SLOTS * len(self.finals))}}
 
 
 def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, n_samples: int, seed: int,
@@ -81,7 +124,9 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
     """-> (metrics, per-keyframe curve rows, a few samples for GIFs)."""
     data = read_sequences(frames, test_videos, predictor.mode)
     vdp = ColorVideoVdp(frames_per_second=2 if predictor.mode == "keyframe" else 2 * predictor.steps_per_action)
-    per_video, per_frame, counts, finals, samples, unplanned = [], [], [], [], [], 0
+    per_video, per_frame, samples = [], [], []
+    copy_per_video, copy_tally = [], _Tally()
+    feeds = {name: _Tally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: _Tally()}
     keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
     for i, video in enumerate(test_videos):
         truth = data.frames[i].permute(0, 2, 3, 1).numpy()
@@ -91,45 +136,62 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
         per_frame.append(scores)
         per_video.append({**{name: values.mean(1) for name, values in scores.items()},
                           "cvvdp_jod": np.array([vdp(sample, truth) for sample in imagined])})
-        plan = None
-        if predictor.needs_plan:
-            (plan,) = planner.plan(video["word"], video_objects(video))
-        if predictor.needs_plan and plan is None:
-            unplanned += 1
-            advance()
-            continue
-        # a model told no plan imagines the same frames whatever the plan: reuse them
-        piped = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i) if plan else imagined
-        for sample in piped:
-            readings = reader.read(sample[keyframes])
-            if plan is not None:
-                counts.append(keyframe_counts([r.board for r in readings[1:]], plan))
-            finals.append(final_letters(readings[-1].board, video["word"]))
+        copy = np.repeat(truth[None, :1], len(truth), axis=1)  # [1, T, H, W, 3]: the initial frame throughout
+        copy_per_video.append({**{name: values.mean(1) for name, values in frame_scores(copy, truth, lpips).items()},
+                               "cvvdp_jod": np.array([vdp(copy[0], truth)])})
+        headline_plan = None
+        for name, tally in feeds.items():
+            _, constrained, from_pixels = FEEDS[name]
+            plan = None
+            if predictor.needs_plan:
+                objects = list(reader.read(truth[:1])[0].inventory) if from_pixels else video_objects(video)
+                (plan,) = planner.plan(video["word"], objects, constrained=constrained)
+                if plan is None:
+                    tally.unplanned += 1
+                    continue
+                try:
+                    execute_plan(plan)
+                except GrammarError:  # e.g. the same letter placed twice: there is no planned board to score
+                    tally.unexecutable += 1
+                    continue
+            headline_plan = plan if name == HEADLINE_FEED else headline_plan
+            # a model told no plan imagines the same frames whatever the plan: reuse them
+            piped = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i) if plan else imagined
+            tally.add(reader, piped, keyframes, plan, video["word"])
+        if headline_plan is not None or not predictor.needs_plan:
+            copy_tally.add(reader, copy, keyframes, headline_plan, video["word"])
         if len(samples) < 3:
+            planned = [a.text for a in headline_plan] if headline_plan else None
             samples.append({"video_id": video["video_id"], "task": video["task"], "truth": truth,
-                            "imagined": imagined[0], "plan": [a.text for a in plan] if plan else None})
+                            "imagined": imagined[0], "plan": planned})
         advance()
-    curve = []
-    for k in range(N_SLOTS):
-        row = percentages([c[k] for c in counts]) if counts else {"letter": None, "color": None, "both": None}
-        curve.append({"keyframe": k + 1, **{key: row[key] for key in ("letter", "color", "both")}})
+    headline = feeds[HEADLINE_FEED]
+    curve = [{"keyframe": k + 1, **{key: None for key in ("letter", "color", "both")}} for k in range(N_SLOTS)]
+    if headline.counts:
+        curve = [{key: row[key] for key in ("keyframe", "letter", "color", "both")} for row in headline.curve()]
     image = summarize(per_video)
     image["per_frame"] = per_frame_means(per_frame)
     image["how"] = HOW
+    told = predictor.needs_plan
+    plan_how = ("the OCR reads each imagined keyframe (planner's plan, all samples); percent of the slots the "
+                "plan has filled by that keyframe whose letter / color / both are the planned ones")
+    ocr_vs_plan = headline.scores(plan_how if told else "n/a: this model is told no plan")
+    final = ocr_vs_plan.pop("final_frame_letter")
     metrics = {
         "test_videos": len(test_videos), "samples": n_samples, "mode": predictor.mode,
         "image_vs_truth": image,
-        "ocr_vs_plan": {
-            "how": "the OCR reads each imagined keyframe (planner's plan, all samples); percent of the slots the "
-                   "plan has filled by that keyframe whose letter / color / both are the planned ones"
-                   if predictor.needs_plan else "n/a: this model is told no plan",
-            "per_keyframe": curve if counts else "n/a",
-            "all_keyframes": percentages([c for video in counts for c in video]) if counts else "n/a",
-            "plans_not_parsed": unplanned,
-        },
+        "ocr_vs_plan": {**ocr_vs_plan, "planner_feed": FEEDS[HEADLINE_FEED][0] if told else "n/a"},
         "final_frame_letter": {
             "how": "percent of the final imagined frame's 4 board slots that hold the task word's letter (OCR)",
-            "accuracy": percent(sum(finals), N_SLOTS * len(finals)),
+            **final,
+        },
+        "pipelines": {name: {**tally.scores(plan_how), "planner_feed": FEEDS[name][0]}
+                      for name, tally in feeds.items() if name != HEADLINE_FEED},
+        "copy_initial": {
+            "how": "the initial frame copied as every predicted frame: the do-nothing baseline, scored as the model "
+                   "is (image metrics against the ground truth; the OCR's reading against the headline plan)",
+            "image_vs_truth": {k: v for k, v in summarize(copy_per_video).items() if k != "best_of_n"},
+            **copy_tally.scores(plan_how if told else "n/a: this model is told no plan"),
         },
     }
     return metrics, curve, samples

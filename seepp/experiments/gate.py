@@ -1,16 +1,26 @@
-"""CI's gate: the pipeline's metrics against a committed baseline, and the key metrics' floors.
+"""CI's gate: the pipeline's metrics against a committed baseline, rules that can fail, and the
+committed `dvc.lock` against the committed code.
 
-`.ci/baseline.json` holds every number of the metric files `dvc.yaml` declares, from a real
-run of the ci profile (`seepp check --update` writes it, with the commit it ran at), so
-`seepp check` after `seepp repro --profile ci` prints what moved, like `dvc metrics diff`
-(which compares git revisions: the committed metrics are the default profile's, not ci's).
-`.ci/floors.yaml` names the key metrics and their floors, for the run just made (`ci`) and
-for the committed default-profile results (`committed`, read from HEAD); one below its
-floor fails the check.
+`.ci/baseline.json` holds every value of the metric files `dvc.yaml` declares, from a real run
+of the ci profile (`seepp check --update` writes it, with the commit it ran at), so `seepp
+check` after `seepp repro --profile ci` prints what moved (timings left out), like `dvc
+metrics diff`. `.ci/floors.yaml` holds the rules, each of which fails the check when broken:
+- `exact`: values that must equal the baseline's (the rendered data's content hash: rendering
+  is deterministic, so any change to it must come with a new baseline);
+- `ci`: learning floors for the run just made: a number (the value must reach it), or
+  `{max: X}`, or `{below: OTHER_KEY, by: F}` (at most (1 - F) times the other value);
+- `tolerance`: how far a metric of the run may fall (`drop`) or rise (`rise`) from the
+  baseline's; keys may be shell patterns (`clean.board.*.both`);
+- `committed`: floors for the default-profile results as committed (read from HEAD).
+And whatever the rules say, the committed dvc.lock must match the committed tree: every code
+dependency and param it records has the hash and value the tree has, so the committed
+metrics can only have come from the committed code.
 """
 
 from __future__ import annotations
 
+import fnmatch
+import hashlib
 import json
 import subprocess
 from pathlib import Path
@@ -22,63 +32,169 @@ from seepp.core.numbers import flatten
 
 BASELINE = Path(".ci/baseline.json")
 FLOORS = Path(".ci/floors.yaml")
+TIMING_KEYS = ("seconds", "per_second")  # a key ending so is a timing: machine noise, not a result
+CODE_DEPS = ("seepp/", "stages/")  # the lock's dependencies that live in git (data deps need the data)
 
 
-def metric_files(root: Path) -> list[str]:
+def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", *args], cwd=root, capture_output=True)
+
+
+def metric_files(root: Path, revision: str | None = None) -> list[str]:
     """The metric files dvc.yaml's stages declare, in stage order."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    text = (root / "dvc.yaml").read_text() if revision is None else _git(root, "show", f"{revision}:dvc.yaml").stdout
+    stages = yaml.safe_load(text)["stages"]
     return [next(iter(entry)) if isinstance(entry, dict) else entry
             for stage in stages.values() for entry in stage.get("metrics", [])]
 
 
-def numbers(tree) -> dict[str, float]:
-    """Every number in a JSON tree, by its dotted path (list items by index)."""
+def values(tree) -> dict[str, float | str]:
+    """Every number and string of a JSON tree, by its dotted path (list items by index)."""
     return {name: value for name, value in flatten(tree, into_lists=True).items()
-            if isinstance(value, int | float) and not isinstance(value, bool)}
+            if isinstance(value, int | float | str) and not isinstance(value, bool)}
 
 
-def read_metrics(root: Path, revision: str | None = None) -> dict[str, dict[str, float]]:
-    """file -> dotted key -> number, from the working tree or (revision) from git."""
+def is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def read_metrics(root: Path, revision: str | None = None) -> dict[str, dict[str, float | str]]:
+    """file -> dotted key -> value, from the working tree or (revision) from git."""
     metrics = {}
-    for name in metric_files(root):
+    for name in metric_files(root, revision):
         if revision is None:
             text = (root / name).read_text() if (root / name).is_file() else None
         else:
-            shown = subprocess.run(["git", "show", f"{revision}:{name}"], cwd=root, capture_output=True, text=True)
-            text = shown.stdout if shown.returncode == 0 else None
+            shown = _git(root, "show", f"{revision}:{name}")
+            text = shown.stdout.decode() if shown.returncode == 0 else None
         if text is not None:
-            metrics[name] = numbers(json.loads(text))
+            metrics[name] = values(json.loads(text))
     return metrics
 
 
-def diff(old: dict[str, dict[str, float]], new: dict[str, dict[str, float]]) -> list[dict]:
-    """The metrics that moved (or appeared, or went): file, key, old, new, change."""
+def diff(old: dict, new: dict) -> list[dict]:
+    """The numbers that moved (or appeared, or went), timings left out: file, key, old, new, change."""
     rows = []
     for name in sorted(set(old) | set(new)):
         before, after = old.get(name, {}), new.get(name, {})
         for key in sorted(set(before) | set(after)):
             a, b = before.get(key), after.get(key)
-            if a != b:
-                change = round(b - a, 6) if a is not None and b is not None else None
-                rows.append({"file": name, "key": key, "old": a, "new": b, "change": change})
+            if key.endswith(TIMING_KEYS) or isinstance(a, str) or isinstance(b, str) or a == b:
+                continue
+            rows.append({"file": name, "key": key, "old": a, "new": b,
+                         "change": round(b - a, 6) if a is not None and b is not None else None})
     return rows
 
 
-def broken_floors(floors: dict[str, dict[str, float]], metrics: dict[str, dict[str, float]], where: str) -> list[str]:
-    """One line per key metric below its floor, or missing."""
+def _matching(rules: dict, metrics: dict, name: str) -> list[tuple[str, object, object]]:
+    """(key, rule, value) for each rule of file `name`; a pattern rule applies to every key it matches."""
+    found = []
+    for pattern, rule in (rules or {}).get(name, {}).items():
+        keys = [k for k in metrics.get(name, {}) if fnmatch.fnmatchcase(k, pattern)] if any(
+            c in pattern for c in "*?[") else [pattern]
+        found += [(key, rule, metrics.get(name, {}).get(key)) for key in keys] or [(pattern, rule, None)]
+    return found
+
+
+def broken_floors(floors: dict, metrics: dict, where: str) -> list[str]:
+    """One line per floor not reached (or metric missing)."""
     broken = []
-    for name, keys in (floors or {}).items():
-        for key, floor in keys.items():
-            value = metrics.get(name, {}).get(key)
-            if value is None:
-                broken.append(f"{where}: {name} {key} is missing (floor {floor})")
-            elif value < floor:
-                broken.append(f"{where}: {name} {key} = {value}, below its floor {floor}")
+    for name in floors or {}:
+        for key, rule, value in _matching(floors, metrics, name):
+            if not is_number(value):
+                broken.append(f"{where}: {name} {key} is missing (floor {rule})")
+            elif isinstance(rule, dict) and "below" in rule:
+                other = metrics[name].get(rule["below"])
+                limit = other * (1 - rule.get("by", 0.0)) if is_number(other) else None
+                if limit is None or value > limit:
+                    broken.append(f"{where}: {name} {key} = {value}, not below {rule['below']} = {other} "
+                                  f"by {rule.get('by', 0.0):.0%}")
+            elif isinstance(rule, dict) and "max" in rule:
+                if value > rule["max"]:
+                    broken.append(f"{where}: {name} {key} = {value}, above its ceiling {rule['max']}")
+            elif value < rule:
+                broken.append(f"{where}: {name} {key} = {value}, below its floor {rule}")
     return broken
 
 
+def broken_tolerances(tolerances: dict, baseline: dict, metrics: dict) -> list[str]:
+    broken = []
+    for name in tolerances or {}:
+        for key, rule, value in _matching(tolerances, metrics, name):
+            old = baseline.get(name, {}).get(key)
+            if not is_number(value) or not is_number(old):
+                broken.append(f"this run: {name} {key} is missing (baseline {old})")
+            elif "drop" in rule and value < old - rule["drop"]:
+                broken.append(f"this run: {name} {key} fell from {old} to {value}, more than its tolerance {rule['drop']}")
+            elif "rise" in rule and value > old + rule["rise"]:
+                broken.append(f"this run: {name} {key} rose from {old} to {value}, more than its tolerance {rule['rise']}")
+    return broken
+
+
+def broken_exact(exact: dict, baseline: dict, metrics: dict) -> list[str]:
+    broken = []
+    for name, keys in (exact or {}).items():
+        for key in keys:
+            old, new = baseline.get(name, {}).get(key), metrics.get(name, {}).get(key)
+            if old is None or new != old:
+                broken.append(f"this run: {name} {key} = {new!r}, the baseline's is {old!r} (it must be equal: "
+                              "if the change is meant, `seepp check --update` in the same commit)")
+    return broken
+
+
+def _tree_md5(root: Path, revision: str, path: str) -> str | None:
+    """DVC's md5 of a committed file, or of a committed folder (`.dir`: the md5 of its sorted listing)."""
+    kind = _git(root, "cat-file", "-t", f"{revision}:{path}").stdout.decode().strip()
+    if kind == "blob":
+        return hashlib.md5(_git(root, "show", f"{revision}:{path}").stdout).hexdigest()
+    if kind != "tree":
+        return None
+    names = _git(root, "ls-tree", "-r", "--name-only", revision, "--", path).stdout.decode().splitlines()
+    entries = [{"md5": hashlib.md5(_git(root, "show", f"{revision}:{name}").stdout).hexdigest(),
+                "relpath": name[len(path) + 1:]} for name in names
+               if "__pycache__" not in name.split("/") and not name.endswith(".pyc")]  # as .dvcignore says
+    entries.sort(key=lambda entry: tuple(entry["relpath"].split("/")))
+    return hashlib.md5(json.dumps(entries, sort_keys=True).encode()).hexdigest() + ".dir"
+
+
+def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
+    """Where the committed dvc.lock disagrees with the committed tree: a stage's command, a code dependency's
+    hash, a param's value. Empty when every committed result came from the committed code and params."""
+    shown = _git(root, "show", f"{revision}:dvc.lock")
+    if shown.returncode != 0:
+        return [f"committed results: no dvc.lock at {revision}"]
+    lock = yaml.safe_load(shown.stdout)["stages"]
+    stages = yaml.safe_load(_git(root, "show", f"{revision}:dvc.yaml").stdout)["stages"]
+    params = yaml.safe_load(_git(root, "show", f"{revision}:params.yaml").stdout)
+    wrong = []
+    for name, stage in stages.items():
+        if name not in lock:
+            wrong.append(f"committed dvc.lock: stage {name} was never run")
+            continue
+        entry = lock[name]
+        if entry.get("cmd") != stage["cmd"]:
+            wrong.append(f"committed dvc.lock: {name} ran {entry.get('cmd')!r}, dvc.yaml says {stage['cmd']!r}")
+        recorded = {dep["path"]: dep.get("md5") for dep in entry.get("deps", [])}
+        for dep in stage.get("deps", []):
+            if not dep.startswith(CODE_DEPS):
+                continue
+            if dep not in recorded:
+                wrong.append(f"committed dvc.lock: {name} has no hash of its dependency {dep}")
+            elif recorded[dep] != _tree_md5(root, revision, dep):
+                wrong.append(f"committed dvc.lock: {name} ran with another {dep} than the committed one")
+        ran_with = entry.get("params", {}).get("params.yaml", {})
+        for key in stage.get("params", []):
+            value = params
+            for part in key.split("."):
+                value = value.get(part) if isinstance(value, dict) else None
+            if ran_with.get(key) != value:
+                wrong.append(f"committed dvc.lock: {name} ran with {key} = {ran_with.get(key)!r}, "
+                             f"params.yaml says {value!r}")
+    return wrong
+
+
 def write_baseline(root: Path, path: Path) -> dict:
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True).stdout.strip()
+    commit = _git(root, "rev-parse", "HEAD").stdout.decode().strip()
     baseline = {"written_by": "seepp check --update, after seepp repro --profile ci", "commit": commit,
                 "metrics": read_metrics(root)}
     path.write_text(json.dumps(baseline, indent=2, sort_keys=True) + "\n")
@@ -86,11 +202,14 @@ def write_baseline(root: Path, path: Path) -> dict:
 
 
 def check(root: Path, baseline_path: Path, floors_path: Path) -> tuple[list[dict], list[str]]:
-    """-> (the diff against the baseline, the broken floors)."""
+    """-> (the diff against the baseline, the broken rules)."""
     if not baseline_path.is_file() or not floors_path.is_file():
         raise SeeppError(f"no {baseline_path} or {floors_path}: run the ci profile, then `seepp check --update`")
-    current = read_metrics(root)
-    floors = yaml.safe_load(floors_path.read_text()) or {}
-    broken = broken_floors(floors.get("ci"), current, "this run")
-    broken += broken_floors(floors.get("committed"), read_metrics(root, "HEAD"), "committed results (HEAD)")
-    return diff(json.loads(baseline_path.read_text())["metrics"], current), broken
+    current, baseline = read_metrics(root), json.loads(baseline_path.read_text())["metrics"]
+    rules = yaml.safe_load(floors_path.read_text()) or {}
+    broken = broken_exact(rules.get("exact"), baseline, current)
+    broken += broken_floors(rules.get("ci"), current, "this run")
+    broken += broken_tolerances(rules.get("tolerance"), baseline, current)
+    broken += broken_floors(rules.get("committed"), read_metrics(root, "HEAD"), "committed results (HEAD)")
+    broken += lock_mismatches(root)
+    return diff(baseline, current), broken

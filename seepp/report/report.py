@@ -19,6 +19,7 @@ from pathlib import Path
 
 import yaml
 
+from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.core.paths import (
     GALLERY,
     GALLERY_IMAGES,
@@ -54,6 +55,18 @@ PAPER_TABLE_II = {
 NAMES = {"ecsm_copy": "See-PP copy (ECSM + copy head)", "ecsm": "See-PP (ECSM)",
          "ecsm_noplan": "See-PP w/o planning", "csm": "Planning w/ CSM", "svg_lp": "SVG-LP"}
 PAPER_SPLIT = "random"  # the paper's tables are on its random split
+CHANCE = {"color": 100 / len(COLORS), "letter": 100 / len(LETTERS), "both": 100 / (len(COLORS) * len(LETTERS))}
+
+
+def wilson(hits: int, total: int, z: float = 1.96) -> tuple[float, float] | None:
+    """The 95 % Wilson score interval of hits/total, in percent to 2 places (None where nothing was counted):
+    unlike the normal approximation it stays inside 0..100 and is honest at 0 or all hits of few slots."""
+    if not total:
+        return None
+    p = hits / total
+    centre = (p + z * z / (2 * total)) / (1 + z * z / total)
+    half = z / (1 + z * z / total) * (p * (1 - p) / total + z * z / (4 * total * total)) ** 0.5
+    return round(100 * max(0.0, centre - half), 2), round(100 * min(1.0, centre + half), 2)
 
 
 SOURCES = ("workspace", "experiment", "saved")  # where a run's files are read from, preferred first
@@ -97,56 +110,113 @@ def _distinct(runs: list[Run]) -> list[Run]:
     return sorted(chosen.values(), key=lambda r: (order.index(r.key[0]) if r.key[0] in order else 99, r.key[1:]))
 
 
+IMAGE_COLUMNS = (("mse", 5), ("psnr", 2), ("ssim", 3), ("lpips", 3), ("cvvdp_jod", 2))
+
+
+def _image_cells(image: dict) -> list[str]:
+    """mean ± spread over test videos (best of n), each metric."""
+    mean, spread, best = image["mean_over_samples"], image.get("std_over_videos", {}), image.get("best_of_n", {})
+    cells = []
+    for metric, digits in IMAGE_COLUMNS:
+        cell = _number(mean[metric], digits)
+        if isinstance(spread.get(metric), float):
+            cell += f" ± {_number(spread[metric], digits)}"
+        if metric in best:
+            cell += f" ({_number(best[metric], digits)})"
+        cells.append(cell)
+    return cells
+
+
+def _copy_initial_runs(runs: list[Run]) -> dict[str, Run]:
+    """Split -> the first run (in table order) that scored copying the initial frame on its test videos."""
+    found = {}
+    for run in _distinct(runs):
+        if "copy_initial" in run.video and run.key[2] == "keyframe":
+            found.setdefault(run.key[1], run)
+    return found
+
+
 def table_one(runs: list[Run]) -> str:
     lines = ["| model | split | mode | run | MSE ↓ | PSNR ↑ | SSIM ↑ | LPIPS ↓ | CVVDP (JOD) ↑ | PVQA ↑ |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    for split, run in _copy_initial_runs(runs).items():
+        cells = _image_cells(run.video["copy_initial"]["image_vs_truth"])
+        lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | "
+                     + " | ".join(cells) + " | n/a |")
     for run in _distinct(runs):
-        image = run.video["image_vs_truth"]["mean_over_samples"]
-        best = run.video["image_vs_truth"]["best_of_n"]
-        cells = [f"{_number(image[m], d)} ({_number(best[m], d)})"
-                 for m, d in (("mse", 5), ("psnr", 2), ("ssim", 3), ("lpips", 3), ("cvvdp_jod", 2))]
         model, split, mode = run.key
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | " + " | ".join(cells) + " | n/a |")
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | "
+                     + " | ".join(_image_cells(run.video["image_vs_truth"])) + " | n/a |")
     for model, row in PAPER_TABLE_I.items():
         lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | {row['mse']} | "
                      f"{row['psnr']} | {row['ssim']} | {row['lpips']} | n/a | {row['pvqa']} |")
     return "\n".join(lines)
 
 
+def _percent_cell(row: dict, key: str) -> str:
+    """A percentage of slots with its 95 % Wilson interval and its slot count, where the row has them."""
+    value, slots = row.get(key), row.get("slots")
+    if not isinstance(value, float | int) or not slots:
+        return _number(value, 2)
+    low, high = wilson(round(value * slots / 100), slots)
+    return f"{value:.2f} [{low:.2f}, {high:.2f}] of {slots}"
+
+
+def _final_cells(scores: dict) -> list[str]:
+    """Color, letter, letter & color on the final keyframe against the plan; without a plan, the final frame's
+    letters against the word (the paper's word-level measure) in the letter column."""
+    per_keyframe = scores.get("per_keyframe")
+    if isinstance(per_keyframe, list):
+        return [_percent_cell(per_keyframe[-1], key) for key in ("color", "letter", "both")]
+    return ["n/a", _percent_cell(scores["final_frame_letter"], "accuracy"), "n/a"]
+
+
+FEED_NAMES = {"constrained_true_objects": "constrained, true objects", "free_true_objects": "free, true objects",
+              "constrained_read_objects": "constrained, objects read from pixels"}
+
+
 def table_two(runs: list[Run]) -> str:
-    lines = ["| model | split | mode | run | color % | letter % | letter & color % |", "|---|---|---|---|---|---|---|"]
+    lines = ["| model | split | mode | run | planner fed | color % | letter % | letter & color % |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines.append("| chance (a letter and a color at random) | any | any | n/a | n/a | "
+                 + " | ".join(f"{CHANCE[key]:.2f}" for key in ("color", "letter", "both")) + " |")
+    for split, run in _copy_initial_runs(runs).items():
+        lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | "
+                     f"{FEED_NAMES['constrained_true_objects']} | "
+                     + " | ".join(_final_cells(run.video["copy_initial"])) + " |")
     for run in _distinct(runs):
-        per_keyframe = run.video["ocr_vs_plan"]["per_keyframe"]
-        if isinstance(per_keyframe, list):
-            final = per_keyframe[-1]
-            cells = [_number(final["color"], 2), _number(final["letter"], 2), _number(final["both"], 2)]
-        else:  # no plan: the final frame's letters against the word, as the paper reports it
-            cells = ["n/a", _number(run.video["final_frame_letter"]["accuracy"], 2), "n/a"]
         model, split, mode = run.key
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | " + " | ".join(cells) + " |")
+        told = isinstance(run.video["ocr_vs_plan"].get("per_keyframe"), list)
+        scores = {**run.video["ocr_vs_plan"], "final_frame_letter": run.video["final_frame_letter"]}
+        feed = FEED_NAMES["constrained_true_objects"] if told else "none: told no plan"
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {feed} | "
+                     + " | ".join(_final_cells(scores)) + " |")
+        for name, pipeline in run.video.get("pipelines", {}).items():
+            lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
+                         + " | ".join(_final_cells(pipeline)) + " |")
     for model, row in PAPER_TABLE_II.items():
         cells = [_number(row[k], 3) for k in ("color", "letter", "both")]
-        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | "
+        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | blind GPT-2-medium | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def planner_table(planners: list[dict]) -> str:
     """A row per decoding for each split's planner (the first metrics/planner.json given per split)."""
-    lines = ["| planner | action success % | task success % | task success, novel words % | spelled in pybullet % |",
+    lines = ["| planner | spelled in pybullet % | task success % | task success, novel words % | action success % |",
              "|---|---|---|---|---|"]
     by_split = {}
     for planner in planners:
         by_split.setdefault(planner["split"], planner)
     for split, planner in by_split.items():
-        for decoding in ("free", "constrained"):
+        for decoding, label in (("free", "free decoding: the language model alone"),
+                                ("constrained", "constrained decoding: valid by construction")):
             words, novel = planner[decoding]["test_words"], planner[decoding]["novel_test_words"]
-            lines.append(f"| See-PP, {decoding} decoding ({split} split) | {words['action_success']} | "
-                         f"{words['task_success']} | {novel['task_success']} | "
-                         f"{planner[decoding]['simulator_spelled']} |")
+            lines.append(f"| See-PP, {label} ({split} split) | {planner[decoding]['simulator_spelled']} | "
+                         f"{words['task_success']} | {novel['task_success']} | {words['action_success']} |")
     paper = planners[0]["paper"]
-    lines.append(f"| the paper (GPT-2-medium, blind) | {paper['action_success']} | {paper['task_success']} "
-                 "| n/a | n/a |")
+    lines.append(f"| the paper (GPT-2-medium, blind) | n/a | {paper['task_success']} | n/a | "
+                 f"{paper['action_success']} |")
     return "\n".join(lines)
 
 
@@ -159,22 +229,33 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
         "fig5_keyframe_accuracy.png; every model on every showcase task: reports/gallery.html.",
         "## Table I: imagined keyframes against the ground truth",
         table_one(runs),
-        "*Each cell: the mean over the samples of each test video (in brackets: the best of them on that metric), "
-        "then the mean over test videos, predicted frames only. MSE per pixel with frames in [0, 1]; PSNR in dB, "
+        "*Each cell: the mean over the samples of each test video, then the mean over test videos ± the standard "
+        "deviation over test videos (in brackets: the best of the samples on that metric), predicted frames only. "
+        "Copy the initial frame: the do-nothing baseline, the initial frame as every predicted frame, on the same "
+        "test videos (a model that does not beat it has learned nothing the metric sees). MSE per pixel with "
+        "frames in [0, 1]; PSNR in dB, "
         "peak 1; SSIM scikit-image's over the color frame; LPIPS lpips' AlexNet (n/a: its weights are not on "
         "disk); CVVDP ColorVideoVDP on the whole video, standard 4K display; PVQA n/a (no weights offline). The "
         "paper's MSE and PSNR are on scales of its own (PSNR 63.9 dB would be MSE 4e-7 per pixel in [0, 1]).*",
         "## Table II: the OCR on the final imagined keyframe, against the plan",
         table_two(runs),
-        "*The planner plans each test task on its scene; the model imagines it; the OCR reads the final keyframe. "
-        "Color, letter, letter & color: percent of the planned objects whose slot shows that attribute. Models "
-        "without a plan: percent of the final board's 4 slots holding the word's letter (the paper's word-level "
-        "measure).*",
+        "*The planner plans each test task, fed as the row says (constrained: grammar-constrained decoding, which "
+        "writes only valid plans; free: the language model alone; true objects: the scene's own; read from pixels: "
+        "the objects the OCR's inventory reader lists in the initial frame); the model imagines it; the OCR reads "
+        "the final keyframe. Color, letter, letter & color: percent of the planned objects whose slot shows that "
+        "attribute, with the 95 % Wilson interval and the slot count (runs saved before these were recorded show "
+        "the percentage alone). Models without a plan: percent of the final board's 4 slots holding the word's "
+        "letter (the paper's word-level measure). Chance: a letter (1 in 26) and a color (1 in 6) at random. Copy "
+        "the initial frame: the OCR reading the unchanged initial board against the plan, which must come out near "
+        "0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*",
     ]
     if planners:
         parts += ["## The planner", planner_table(planners),
-                  "*Action success: the share of steps, in order, that are executable and put the word's letter in "
-                  "its slot; task success: plans whose 4 steps all do (the paper's measure).*"]
+                  "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "
+                  "scene, the board read back. Task success: plans whose 4 steps all put the word's letter in its "
+                  "slot (the paper's measure, on unique test words); action success: the share of such steps. "
+                  "Constrained decoding can write only valid plans for the scene's objects, so its 100 % is true by "
+                  "construction, not a result; free decoding is the language model's own skill.*"]
     return "\n\n".join(parts) + "\n"
 
 
@@ -243,17 +324,27 @@ def keyframe_figure(runs: list[Run], path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, 3, figsize=(10, 3.2), sharey=True)
+    figure, axes = plt.subplots(1, 3, figsize=(10, 3.4), sharey=True)
     for axis, (key, title) in zip(axes, (("color", "Color"), ("letter", "Letter"), ("both", "Letter & color"))):
         for run in _distinct(runs):
             curve = run.video["ocr_vs_plan"]["per_keyframe"]
             if isinstance(curve, list):
                 model, split, mode = run.key
-                axis.plot([row["keyframe"] for row in curve], [row[key] for row in curve], marker="o",
-                          label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}"))
-        axis.set(title=title, xlabel="keyframe", xticks=[1, 2, 3, 4], ylim=(0, 100))
+                x, y = [row["keyframe"] for row in curve], [row[key] for row in curve]
+                intervals = [wilson(round(row[key] * row["slots"] / 100), row["slots"]) if row.get("slots") else None
+                             for row in curve]
+                error = None
+                if all(intervals):  # the 95 % Wilson interval of each point (runs saved before it have none)
+                    error = [[v - low for v, (low, _) in zip(y, intervals)],
+                             [high - v for v, (_, high) in zip(y, intervals)]]
+                axis.errorbar(x, y, yerr=error, marker="o", capsize=3,
+                              label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}"))
+        axis.axhline(CHANCE[key], color="gray", linestyle=":", label="chance" if key == "color" else None)
+        axis.set(title=title, xlabel="keyframe", xticks=list(range(1, N_SLOTS + 1)), ylim=(0, 100))
         axis.grid(alpha=0.3)
     axes[0].set_ylabel("% of planned objects")
+    figure.suptitle("The OCR on imagined keyframes against the plan (planner: constrained decoding, true objects; "
+                    "bars: 95 % Wilson intervals)", fontsize=9)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=8)
     figure.tight_layout()
