@@ -9,6 +9,7 @@ import pytest
 import yaml
 from PIL import Image
 
+import seepp as seepp_package
 from tests.conftest import REPO
 
 pytestmark = pytest.mark.slow  # every test here runs the command in a subprocess
@@ -121,3 +122,11 @@ def test_bad_arguments_are_answered_before_torch_or_pybullet_load(tmp_path, args
     said = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
     assert result.returncode == 2 and len(said) == 1 and fragment in said[0], result.stderr[-500:]
     assert not imported & {"torch", "pybullet", "transformers"}
+
+
+def test_help_and_version_like_any_command_line_tool():
+    short, long = seepp("-h"), seepp("--help")
+    assert short.returncode == 0 and short.stdout == long.stdout and "imagine" in short.stdout
+    assert seepp("bench", "-h").returncode == 0
+    version = seepp("--version")
+    assert version.returncode == 0 and version.stdout.strip() == f"seepp {seepp_package.__version__}"

@@ -233,3 +233,15 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
     with pytest.raises(SeeppError, match="cannot be loaded here"):
         train_planner(videos, replace(params, base_model=str(tmp_path / "no-such-model")), tmp_path / "x",
                       show_progress=False)
+
+
+@pytest.mark.slow
+def test_bench_plan_prints_json_rows_for_each_mode(tiny_planner):
+    planner, _, _ = tiny_planner
+    result = seepp("bench", "plan", "--model", planner.tokenizer.name_or_path, "--plans", "8", "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [(row["mode"], row["plans"]) for row in rows] == [
+        ("greedy, free", 8), ("greedy, constrained", 8), ("sampled x8, constrained", 8)]
+    assert all(row["plans_per_s"] > 0 for row in rows)
+    assert seepp("bench", "plan", "--plans", "0").returncode == 2

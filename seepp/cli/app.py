@@ -9,10 +9,25 @@ import typer
 from seepp.core.errors import SeeppError
 from seepp.core.paths import PARAMS_FILE
 
-app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.",
+HELP = {"help_option_names": ["-h", "--help"]}
+app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.", context_settings=HELP,
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
-bench_app = typer.Typer(help="Measure speed and memory.", no_args_is_help=True)
+bench_app = typer.Typer(help="Measure speed and memory.", no_args_is_help=True, context_settings=HELP)
 app.add_typer(bench_app, name="bench")
+
+
+def _print_version(asked: bool) -> None:
+    if asked:
+        from seepp import __version__
+
+        typer.echo(f"seepp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                          help="print the version and exit")):
+    """See-PP: language-guided cognitive planning with video prediction."""
 
 ParamsOption = typer.Option(PARAMS_FILE, "--params", help="params file")
 

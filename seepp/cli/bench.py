@@ -17,28 +17,16 @@ from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DI
 
 @bench_app.command("plan")
 def bench_plan_command(model: Path = typer.Option(PLANNER_DIR, help="planner folder"),
-                       plans: int = typer.Option(20, help="plans per measurement")):
+                       plans: int = typer.Option(20, help="plans per measurement"),
+                       as_json: bool = typer.Option(False, "--json", help="print JSON")):
     """Plans/s on this machine's CPU: greedy one at a time (free and grammar-constrained),
     and 8 constrained plans sampled at once."""
-    import time
+    from seepp.experiments.bench import bench_plan
 
-    from seepp.core.grammar import COLORS, Obj
-    from seepp.planner.decoding import Planner
-
-    planner = Planner(model)
-    scene = [Obj(COLORS[i], ch) for i, ch in enumerate("MATEQZ")]
-    table = Table(title="seepp bench plan (CPU)")
-    for column in ("mode", "plans", "s", "plans/s"):
-        table.add_column(column, justify="left" if column == "mode" else "right")
-    for mode, batch, constrained in (("greedy, free", 1, False), ("greedy, constrained", 1, True),
-                                     ("sampled x8, constrained", 8, True)):
-        start = time.perf_counter()
-        calls = max(1, plans // batch)
-        for i in range(calls):
-            planner.plan("MATE", scene, batch, seed=i, constrained=constrained)
-        seconds = time.perf_counter() - start
-        table.add_row(mode, str(calls * batch), f"{seconds:.2f}", f"{calls * batch / seconds:.1f}")
-    Console().print(table)
+    if plans < 1:
+        raise SeeppError("--plans must be at least 1")
+    headers = {"mode": "mode", "plans": "plans", "seconds": "s", "plans_per_s": "plans/s"}
+    _print_rows("seepp bench plan (CPU)", bench_plan(model, plans, show_progress=not as_json), headers, as_json)
 
 
 @bench_app.command("render")

@@ -150,3 +150,27 @@ def bench_imagine(model_dir, manifest_dir, repeats: int) -> list[dict]:
         rows.append({"model": predictor.kind, "samples": samples, "frames": frames.shape[1] - 1,
                      "seconds": round(seconds, 4), "peak_mib": _peak_mib()})
     return rows
+
+
+def bench_plan(model_dir, plans: int, show_progress: bool = True) -> list[dict]:
+    """Plans/s of the planner in `model_dir` on "Spell the word MATE": greedy, free and constrained, one plan
+    a call; and 8 constrained plans sampled a call."""
+    from seepp.core.grammar import COLORS, Obj
+    from seepp.core.progress import progress_bar
+    from seepp.planner.decoding import Planner
+
+    planner = Planner(model_dir)
+    scene = [Obj(COLORS[i], ch) for i, ch in enumerate("MATEQZ")]
+    modes = (("greedy, free", 1, False), ("greedy, constrained", 1, True), ("sampled x8, constrained", 8, True))
+    rows = []
+    with progress_bar("bench plan", total=sum(max(1, plans // batch) for _, batch, _ in modes),
+                      enabled=show_progress) as advance:
+        for mode, batch, constrained in modes:
+            start, calls = time.perf_counter(), max(1, plans // batch)
+            for i in range(calls):
+                planner.plan("MATE", scene, batch, seed=i, constrained=constrained)
+                advance()
+            seconds = time.perf_counter() - start
+            rows.append({"mode": mode, "plans": calls * batch, "seconds": round(seconds, 2),
+                         "plans_per_s": round(calls * batch / seconds, 1)})
+    return rows

@@ -125,9 +125,11 @@ def broken_tolerances(tolerances: dict, baseline: dict, metrics: dict) -> list[s
             if not is_number(value) or not is_number(old):
                 broken.append(f"this run: {name} {key} is missing (baseline {old})")
             elif "drop" in rule and value < old - rule["drop"]:
-                broken.append(f"this run: {name} {key} fell from {old} to {value}, more than its tolerance {rule['drop']}")
+                broken.append(f"this run: {name} {key} fell from {old} to {value}, "
+                              f"more than its tolerance {rule['drop']}")
             elif "rise" in rule and value > old + rule["rise"]:
-                broken.append(f"this run: {name} {key} rose from {old} to {value}, more than its tolerance {rule['rise']}")
+                broken.append(f"this run: {name} {key} rose from {old} to {value}, "
+                              f"more than its tolerance {rule['rise']}")
     return broken
 
 
