@@ -22,13 +22,13 @@ from __future__ import annotations
 import fnmatch
 import hashlib
 import json
-import subprocess
 from pathlib import Path
 
 import yaml
 
 from seepp.core.errors import SeeppError
 from seepp.core.numbers import flatten
+from seepp.report.runs import git
 
 BASELINE = Path(".ci/baseline.json")
 FLOORS = Path(".ci/floors.yaml")
@@ -36,13 +36,9 @@ TIMING_KEYS = ("seconds", "per_second")  # a key ending so is a timing: machine 
 CODE_DEPS = ("seepp/", "stages/")  # the lock's dependencies that live in git (data deps need the data)
 
 
-def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["git", *args], cwd=root, capture_output=True)
-
-
 def metric_files(root: Path, revision: str | None = None) -> list[str]:
     """The metric files dvc.yaml's stages declare, in stage order."""
-    text = (root / "dvc.yaml").read_text() if revision is None else _git(root, "show", f"{revision}:dvc.yaml").stdout
+    text = (root / "dvc.yaml").read_text() if revision is None else git(root, "show", f"{revision}:dvc.yaml").stdout
     stages = yaml.safe_load(text)["stages"]
     return [next(iter(entry)) if isinstance(entry, dict) else entry
             for stage in stages.values() for entry in stage.get("metrics", [])]
@@ -65,7 +61,7 @@ def read_metrics(root: Path, revision: str | None = None) -> dict[str, dict[str,
         if revision is None:
             text = (root / name).read_text() if (root / name).is_file() else None
         else:
-            shown = _git(root, "show", f"{revision}:{name}")
+            shown = git(root, "show", f"{revision}:{name}")
             text = shown.stdout.decode() if shown.returncode == 0 else None
         if text is not None:
             metrics[name] = values(json.loads(text))
@@ -146,13 +142,13 @@ def broken_exact(exact: dict, baseline: dict, metrics: dict) -> list[str]:
 
 def _tree_md5(root: Path, revision: str, path: str) -> str | None:
     """DVC's md5 of a committed file, or of a committed folder (`.dir`: the md5 of its sorted listing)."""
-    kind = _git(root, "cat-file", "-t", f"{revision}:{path}").stdout.decode().strip()
+    kind = git(root, "cat-file", "-t", f"{revision}:{path}").stdout.decode().strip()
     if kind == "blob":
-        return hashlib.md5(_git(root, "show", f"{revision}:{path}").stdout).hexdigest()
+        return hashlib.md5(git(root, "show", f"{revision}:{path}").stdout).hexdigest()
     if kind != "tree":
         return None
-    names = _git(root, "ls-tree", "-r", "--name-only", revision, "--", path).stdout.decode().splitlines()
-    entries = [{"md5": hashlib.md5(_git(root, "show", f"{revision}:{name}").stdout).hexdigest(),
+    names = git(root, "ls-tree", "-r", "--name-only", revision, "--", path).stdout.decode().splitlines()
+    entries = [{"md5": hashlib.md5(git(root, "show", f"{revision}:{name}").stdout).hexdigest(),
                 "relpath": name[len(path) + 1:]} for name in names
                if "__pycache__" not in name.split("/") and not name.endswith(".pyc")]  # as .dvcignore says
     entries.sort(key=lambda entry: tuple(entry["relpath"].split("/")))
@@ -162,12 +158,12 @@ def _tree_md5(root: Path, revision: str, path: str) -> str | None:
 def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
     """Where the committed dvc.lock disagrees with the committed tree: a stage's command, a code dependency's
     hash, a param's value. Empty when every committed result came from the committed code and params."""
-    shown = _git(root, "show", f"{revision}:dvc.lock")
+    shown = git(root, "show", f"{revision}:dvc.lock")
     if shown.returncode != 0:
         return [f"committed results: no dvc.lock at {revision}"]
     lock = yaml.safe_load(shown.stdout)["stages"]
-    stages = yaml.safe_load(_git(root, "show", f"{revision}:dvc.yaml").stdout)["stages"]
-    params = yaml.safe_load(_git(root, "show", f"{revision}:params.yaml").stdout)
+    stages = yaml.safe_load(git(root, "show", f"{revision}:dvc.yaml").stdout)["stages"]
+    params = yaml.safe_load(git(root, "show", f"{revision}:params.yaml").stdout)
     wrong = []
     for name, stage in stages.items():
         if name not in lock:
@@ -196,7 +192,7 @@ def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
 
 
 def write_baseline(root: Path, path: Path) -> dict:
-    commit = _git(root, "rev-parse", "HEAD").stdout.decode().strip()
+    commit = git(root, "rev-parse", "HEAD").stdout.decode().strip()
     baseline = {"written_by": "seepp check --update, after seepp repro --profile ci", "commit": commit,
                 "metrics": read_metrics(root)}
     path.write_text(json.dumps(baseline, indent=2, sort_keys=True) + "\n")

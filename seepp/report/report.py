@@ -11,7 +11,6 @@ import html
 import json
 import os
 import shutil
-import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -35,7 +34,7 @@ from seepp.core.registry import SPLITS
 from seepp.data.manifest import VIDEOS_FILE, read_videos
 from seepp.data.splits import train_test
 from seepp.evaluation.showcase import INDEX, split_rows
-from seepp.report.runs import experiment_refs
+from seepp.report.runs import experiment_refs, git
 
 # The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
 # [0, 1]: PSNR 63.9 dB would mean MSE 4e-7, so its scales are not ours) and Table II
@@ -286,7 +285,7 @@ def _file_reader(folder: Path) -> Callable[[str], bytes | None]:
 
 def _git_reader(root: Path, ref: str) -> Callable[[str], bytes | None]:
     def read(path: str) -> bytes | None:
-        shown = subprocess.run(["git", "show", f"{ref}:{path}"], cwd=root, capture_output=True)
+        shown = git(root, "show", f"{ref}:{path}")
         return shown.stdout if shown.returncode == 0 else None
 
     return read
