@@ -196,11 +196,11 @@ plots:
       y:
         metrics/ocr_blur.json: [letter, color, both, occupied_both, inventory_f1]
   - train_loss:
-      title: Video model training loss (per step, thinned)
+      title: Video model per epoch, training videos against held-out ones (pixel MSE)
       template: linear
-      x: step
+      x: epoch
       y:
-        metrics/train_loss.json: [mse, kl]
+        metrics/train_loss.json: [mse, held_out_mse, held_out_rollout_mse, held_out_copy_initial_mse]
   - video_keyframes:
       title: OCR on imagined keyframes against the plan (the paper's Fig. 5)
       template: linear

@@ -70,6 +70,7 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
   batch_size: 16
   epochs: 60
   checkpoint_every: 200  # steps
+  held_out: 16  # training-split videos kept out of training; their loss, logged each epoch, shows overfitting
   copy:  # ecsm_copy only (seepp/video/copy_model.py)
     width: 16  # the letter finder's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's
     epochs: 16  # in place of video.epochs

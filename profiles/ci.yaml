@@ -31,6 +31,7 @@ video:
   batch_size: 8
   epochs: 4
   checkpoint_every: 5
+  held_out: 4
   copy:
     width: 8
     epochs: 6

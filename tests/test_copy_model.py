@@ -147,11 +147,15 @@ def test_resume_is_exact_for_the_copy_model(ci_video, tmp_path):
     data = ci_video["data"]
     params = replace(copy_params(ci_video["params"], epochs=3), checkpoint_every=2)
     conditioner = Conditioner("ecsm_copy", WordVectors())
-    whole = train_video(params, data, conditioner, tmp_path / "whole", show_progress=False, resume_dir=tmp_path / "r1")
+    held = ci_video["test_data"]
+    whole = train_video(params, data, conditioner, tmp_path / "whole", show_progress=False, resume_dir=tmp_path / "r1",
+                        held_out=held)
     assert train_video(params, data, conditioner, tmp_path / "split", show_progress=False,
-                       resume_dir=tmp_path / "r2", stop_after=3) == {}
-    resumed = train_video(params, data, conditioner, tmp_path / "split", show_progress=False, resume_dir=tmp_path / "r2")
+                       resume_dir=tmp_path / "r2", stop_after=3, held_out=held) == {}
+    resumed = train_video(params, data, conditioner, tmp_path / "split", show_progress=False, resume_dir=tmp_path / "r2",
+                          held_out=held)
     assert sum(resumed["history"], []) == pytest.approx(sum(whole["history"], []))
+    assert resumed["held_out_history"] == whole["held_out_history"] and len(whole["held_out_history"]) == 3
     a = torch.load(tmp_path / "whole" / "video.pt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "split" / "video.pt", weights_only=True)["state_dict"]
     assert all(torch.allclose(a[k].float(), b[k].float()) for k in a)

@@ -2,6 +2,7 @@
 through every section, and an unknown key anywhere stopping a stage with one line."""
 
 import copy
+import os
 import subprocess
 import sys
 from dataclasses import fields, is_dataclass
@@ -84,8 +85,8 @@ def test_a_typo_set_with_dvc_exp_run_stops_the_stage_at_once(tmp_path, default_p
     params["video"]["rnn_sise"] = 64
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     for stage in ("render", "train"):
-        result = subprocess.run([sys.executable, str(REPO / "stages" / f"{stage}.py")], cwd=tmp_path,
-                                capture_output=True, text=True, timeout=120)
+        result = subprocess.run([sys.executable, "-m", f"stages.{stage}"], cwd=tmp_path, capture_output=True, text=True,
+                                timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})  # as dvc runs it, from here
         assert result.returncode == 2 and "Traceback" not in result.stderr
         assert result.stderr.strip().splitlines() == [
             "error: params: unknown key video.rnn_sise; did you mean video.rnn_size?"]

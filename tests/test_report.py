@@ -56,9 +56,9 @@ PLANNER = {"split": "random", "paper": {"action_success": 93.72, "task_success":
 
 def test_table_one_rows_and_the_paper():
     lines = table_one([Run("workspace", VIDEO)]).splitlines()
-    assert lines[2] == ("| See-PP (ECSM) | random | keyframe | workspace | 0.00507 (0.00505) | 23.24 (23.26) | "
+    assert lines[2] == ("| See-PP (ECSM) | random | keyframe | workspace | n/a | 0.00507 (0.00505) | 23.24 (23.26) | "
                         "0.813 (0.813) | n/a (n/a) | 7.93 (7.94) | n/a |")
-    paper = ("| See-PP (ECSM), the paper | random | keyframe | published | 0.027 | 63.865 | 0.997 | 0.096 "
+    paper = ("| See-PP (ECSM), the paper | random | keyframe | published | 4688 | 0.027 | 63.865 | 0.997 | 0.096 "
              "| n/a | 72.91 |")
     assert paper in lines
     assert len(lines) == 2 + 1 + 4
@@ -86,10 +86,13 @@ def test_table_two_intervals_baselines_and_what_fed_the_planner():
 
 def test_table_one_has_the_copy_initial_baseline_and_spreads():
     lines = table_one([Run("workspace", NOW)]).splitlines()
-    assert lines[2] == ("| copy the initial frame (no model) | random | keyframe | from workspace | 0.00600 ± 0.00100 "
+    assert lines[2] == ("| copy the initial frame (no model) | random | keyframe | from workspace | none | 0.00600 ± 0.00100 "
                         "| 22.80 ± 0.50 | 0.862 ± 0.010 | n/a | 6.50 ± 0.20 | n/a |")
-    assert lines[3].startswith("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | 0.00507 ± 0.00010 "
+    assert lines[3].startswith("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | n/a | 0.00507 ± 0.00010 "
                                "(0.00505) | 23.24 ± 0.10 (23.26) |")
+    files = {"metrics/train.json": json.dumps({"train_videos": 530, "held_out": {"videos": 16}}).encode()}
+    trained = table_one([Run("workspace", NOW, read=files.get)]).splitlines()
+    assert trained[3].startswith("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | 530 (+16 held out) |")
 
 
 def test_one_row_per_model_split_and_mode_the_workspace_first():
@@ -236,6 +239,8 @@ def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
     wider = {**workspace, "video": {**workspace["video"], "copy": {"width": 32}}}
     assert _shared_params(yaml.safe_dump(wider), "ecsm_copy") != _shared_params(yaml.safe_dump(workspace), "ecsm_copy")
     assert _shared_params(old, "csm") != _shared_params(yaml.safe_dump({**workspace, "seed": 1}), "csm")
+    held = {**workspace, "video": {**workspace["video"], "held_out": 16}}  # saved before held-out videos: still shared
+    assert _shared_params(old, "csm") == _shared_params(yaml.safe_dump(held), "csm")
 
 
 def test_wilson_intervals_stay_inside_0_to_100_and_match_a_known_value():

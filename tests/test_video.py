@@ -18,7 +18,7 @@ from seepp.video.conditioning import Conditioner, constituent_phrases
 from seepp.video.data import read_sequences, to_float
 from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.model import VideoModel, build_model
-from seepp.video.train import CopySupervision, StepVectors, model_config, train_video
+from seepp.video.train import CopySupervision, StepVectors, hold_out, loss_curve, model_config, train_video
 
 from .conftest import REPO
 
@@ -120,7 +120,8 @@ def trained(ci_video, tmp_path_factory, monkeypatch_module):
         params = tiny(ci_video["params"], kind, epochs=2)
         with tracked_run("train", {"model": kind}) as run:
             summary = train_video(params, ci_video["data"], Conditioner.build(kind, ci_video["train"]),
-                                  root / kind, run, show_progress=False, resume_dir=root / "resume")
+                                  root / kind, run, show_progress=False, resume_dir=root / "resume",
+                                  held_out=ci_video["test_data"] if kind == "csm" else None)
         out[kind] = {"dir": root / kind, "summary": summary, "run_id": run.run_id, "client": run.client}
     out["resume"] = root / "resume"
     return out
@@ -172,6 +173,41 @@ def test_each_epoch_logs_a_sample_gif_to_mlflow(trained):
     assert gifs == ["samples/epoch_001.gif", "samples/epoch_002.gif"]
     losses = client.get_metric_history(run_id, "mse")
     assert len(losses) == trained["csm"]["summary"]["steps"]
+    held = client.get_metric_history(run_id, "held_out_rollout_mse")
+    assert [m.step for m in held] == [row["step"] for row in trained["csm"]["summary"]["held_out_history"]]
+
+
+def test_held_out_videos_are_scored_each_epoch_beside_copying_frames(ci_video, trained):
+    summary, test = trained["csm"]["summary"], ci_video["test_data"]
+    assert summary["held_out"]["videos"] == len(test) and summary["held_out"]["epoch"] == 2
+    assert [row["epoch"] for row in summary["held_out_history"]] == [1, 2]
+    frames = test.frames.float() / 255
+    copy_initial = ((frames[:, :1] - frames[:, 1:]) ** 2).mean().item()
+    assert summary["held_out"]["copy_initial_mse"] == pytest.approx(copy_initial, abs=1e-6) and copy_initial > 0
+    assert summary["held_out"]["rollout_mse"] > 0 and summary["held_out"]["loss"] > 0
+    assert "held_out" not in trained["svg_lp"]["summary"]  # none given, none scored
+    rows = loss_curve(summary["history"], summary["held_out_history"], summary["steps"] // summary["epochs"])
+    assert [r["epoch"] for r in rows] == [1, 2] and rows[-1]["held_out_rollout_mse"] == summary["held_out"]["rollout_mse"]
+
+
+def test_scoring_held_out_videos_leaves_the_training_unchanged(ci_video, tmp_path):
+    params, data = tiny(ci_video["params"], "svg_lp", epochs=2), ci_video["data"]
+    conditioner = Conditioner.build("svg_lp", ci_video["train"])
+    plain = train_video(params, data, conditioner, tmp_path / "a", show_progress=False, resume_dir=tmp_path / "r")
+    scored = train_video(params, data, conditioner, tmp_path / "b", show_progress=False, resume_dir=tmp_path / "r",
+                         held_out=ci_video["test_data"])
+    assert plain["history"] == scored["history"]  # its own generators: the training's noise is untouched
+
+
+def test_held_out_videos_are_drawn_from_the_seed_and_never_trained_on(ci_video):
+    train = ci_video["train"]
+    fit, held = hold_out(train, 4, seed=0)
+    assert len(held) == 4 and len(fit) == len(train) - 4
+    assert not {v["video_id"] for v in fit} & {v["video_id"] for v in held}
+    assert hold_out(train, 4, seed=0) == (fit, held) and hold_out(train, 4, seed=1)[1] != held
+    assert hold_out(train, 0, seed=0) == (train, [])
+    with pytest.raises(SeeppError, match="held_out"):
+        hold_out(train, len(train), seed=0)
 
 
 def _seepp(*args, cwd=REPO):

@@ -263,6 +263,8 @@ class VideoParams(Section):
     batch_size: int = option(16, "the global batch, over all processes")
     epochs: int = option(60, "passes over the training videos (ecsm_copy: video.copy.epochs)")
     checkpoint_every: int = option(200, "steps between resumable checkpoints")
+    held_out: int = option(16, "training-split videos kept out of training: their loss and errors, logged each "
+                               "epoch, show overfitting")
     copy: CopyParams = option(CopyParams(), "ecsm_copy only (seepp/video/copy_model.py)")
 
     @property
@@ -278,6 +280,8 @@ class VideoParams(Section):
                  self.n_slots, self.slot_dim, self.concept_dim, self.batch_size, self.epochs, self.checkpoint_every)
         if min(sizes) < 1:
             _fail("video sizes, batch_size, epochs and checkpoint_every must be positive")
+        if self.held_out < 0:
+            _fail(f"video.held_out must be at least 0, got {self.held_out}")
         if self.learning_rate <= 0 or self.beta < 0 or not 0 <= self.beta1 < 1:
             _fail("video.learning_rate must be positive, beta >= 0, 0 <= beta1 < 1")
         if self.model in KEYFRAME_ONLY and self.mode != "keyframe":

@@ -28,6 +28,7 @@ from seepp.core.paths import (
     RUNS_DIR,
     SEEN_UNSEEN_FIGURE,
     SHOWCASE_DIR,
+    TRAIN_METRICS,
     VIDEO_METRICS,
 )
 from seepp.core.registry import SPLITS
@@ -135,19 +136,28 @@ def _copy_initial_runs(runs: list[Run]) -> dict[str, Run]:
     return found
 
 
+def _trained_on(run: Run) -> str:
+    """How many videos the run's model trained on (and how many training videos it held out)."""
+    train = run.json(str(TRAIN_METRICS)) or {}
+    if "train_videos" not in train:
+        return "n/a"
+    held = train.get("held_out", {}).get("videos")
+    return f"{train['train_videos']}" + (f" (+{held} held out)" if held else "")
+
+
 def table_one(runs: list[Run]) -> str:
-    lines = ["| model | split | mode | run | MSE ↓ | PSNR ↑ | SSIM ↑ | LPIPS ↓ | CVVDP (JOD) ↑ | PVQA ↑ |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| model | split | mode | run | train videos | MSE ↓ | PSNR ↑ | SSIM ↑ | LPIPS ↓ | CVVDP (JOD) ↑ | PVQA ↑ |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for split, run in _copy_initial_runs(runs).items():
         cells = _image_cells(run.video["copy_initial"]["image_vs_truth"])
-        lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | "
+        lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | none | "
                      + " | ".join(cells) + " | n/a |")
     for run in _distinct(runs):
         model, split, mode = run.key
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | "
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {_trained_on(run)} | "
                      + " | ".join(_image_cells(run.video["image_vs_truth"])) + " | n/a |")
     for model, row in PAPER_TABLE_I.items():
-        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | {row['mse']} | "
+        lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | 4688 | {row['mse']} | "
                      f"{row['psnr']} | {row['ssim']} | {row['lpips']} | n/a | {row['pvqa']} |")
     return "\n".join(lines)
 
@@ -231,7 +241,9 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
         "*Each cell: the mean over the samples of each test video, then the mean over test videos ± the standard "
         "deviation over test videos (in brackets: the best of the samples on that metric), predicted frames only. "
         "Copy the initial frame: the do-nothing baseline, the initial frame as every predicted frame, on the same "
-        "test videos (a model that does not beat it has learned nothing the metric sees). MSE per pixel with "
+        "test videos (a model that does not beat it has learned nothing the metric sees). Train videos: what the "
+        "model trained on; held out: training-split videos it never trained on, scored each epoch to show "
+        "overfitting (metrics/train_loss.json). MSE per pixel with "
         "frames in [0, 1]; PSNR in dB, "
         "peak 1; SSIM scikit-image's over the color frame; LPIPS lpips' AlexNet (n/a: its weights are not on "
         "disk); CVVDP ColorVideoVDP on the whole video, standard 4K display; PVQA n/a (no weights offline). The "
@@ -259,6 +271,9 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
 
 
 VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must agree on every other param
+# How many training videos are held out to watch overfitting: runs saved before it (none held out) still share
+# the tables, Table I's "train videos" column saying what each trained on.
+TRAINING_SET = ("video.held_out",)
 OWN_PARAMS = {"ecsm_copy": ("video.copy",)}  # read by that model alone: a run of another model agrees whatever they say
 
 
@@ -268,7 +283,7 @@ def _shared_params(text: bytes | None, model: str | None = None) -> dict | None:
     if not text:
         return None
     params = yaml.safe_load(text) or {}
-    ignored = VARIED + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
+    ignored = VARIED + TRAINING_SET + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
     for dotted in ignored:
         *parents, leaf = dotted.split(".")
         node = params

@@ -9,6 +9,11 @@
   there). The key is a digest of everything that decides the run: params, conditioner,
   data. A run that finds a checkpoint under its key resumes from it: model, optimizer, the
   z-noise generator, the step, the loss history. Finished, it deletes it.
+- Held out: `video.held_out` training-split videos (drawn from the seed) are never trained
+  on; after each epoch their teacher-forced loss and error, and the error of imagining them
+  from their first frame, are logged beside the training loss, with what copying the
+  previous (or the initial) frame would score, so overfitting and a model that does less
+  than nothing both show.
 - Deterministic for a seed on one process: the order, the noise and the weights' init are
   all drawn from seeded generators.
 """
@@ -17,8 +22,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
+import random
 import shutil
 import tempfile
 import time
@@ -102,12 +107,59 @@ def code_digest() -> str:
     return digest.hexdigest()
 
 
-def run_key(params: VideoParams, conditioner: Conditioner, data: Sequences) -> str:
+def run_key(params: VideoParams, conditioner: Conditioner, data: Sequences, held_out: Sequences | None = None) -> str:
     """What a resumable checkpoint must match: the params, the conditioner, the data and the code."""
-    digest = hashlib.sha256(json.dumps([asdict(params), conditioner.spec(), data.video_ids, code_digest()],
+    held_ids = held_out.video_ids if held_out is not None else []
+    digest = hashlib.sha256(json.dumps([asdict(params), conditioner.spec(), data.video_ids, held_ids, code_digest()],
                                        sort_keys=True).encode())
     digest.update(data.frames.numpy().tobytes())
     return digest.hexdigest()[:16]
+
+
+def hold_out(videos: list[dict], n: int, seed: int) -> tuple[list[dict], list[dict]]:
+    """(trained on, held out): n of the training split's videos drawn from the seed, the rest in order."""
+    if n >= len(videos):
+        raise SeeppError(f"video.held_out {n} leaves none of the split's {len(videos)} training videos to train on")
+    held = set(random.Random(seed).sample(range(len(videos)), n))
+    return [v for i, v in enumerate(videos) if i not in held], [v for i, v in enumerate(videos) if i in held]
+
+
+class HeldOutErrors:
+    """The model on videos it never trains on, in eval mode, with generators of its own (the
+    training's noise is left alone): the teacher-forced loss and error (each frame predicted
+    from the true previous one, z from the posterior, as in training) and the error of
+    imagining the video from its first frame along its plan (z from the prior, as the
+    evaluation does), beside copying the previous frame and copying the initial one."""
+
+    def __init__(self, params: VideoParams, data: Sequences, conditioner: Conditioner, device):
+        self.data, self.device, self.seed = data, device, params.seed
+        self.vectors = StepVectors(conditioner, data)
+        # real frames only: no letters pasted on held-out videos
+        self.supervise = (CopySupervision(replace(params, copy=replace(params.copy, pasted_letters=0)), data,
+                                          conditioner) if params.model == "ecsm_copy" else None)
+        frames = to_float(data.frames)
+        self.baselines = {"copy_previous_mse": _mse(frames[:, :-1], frames[:, 1:]),
+                          "copy_initial_mse": _mse(frames[:, :1].expand_as(frames[:, 1:]), frames[:, 1:])}
+
+    @torch.no_grad()
+    def __call__(self, model: torch.nn.Module) -> dict:
+        was_training = model.training
+        model.eval()
+        videos = torch.arange(len(self.data))
+        frames = to_float(self.data.frames).to(self.device)
+        vectors = self.vectors(videos)
+        vectors = None if vectors is None else vectors.to(self.device)
+        extra = {} if self.supervise is None else self.supervise(frames, videos, 0)[1]
+        out = model(frames, vectors, torch.Generator(device=self.device).manual_seed(self.seed), **extra)
+        imagined = rollout(model, frames[:, 0], vectors, self.data.labels,
+                           torch.Generator(device=self.device).manual_seed(self.seed))
+        model.train(was_training)
+        return {"loss": round(out["loss"].item(), 6), "mse": round(out["mse"].item(), 6),
+                "rollout_mse": _mse(imagined[:, 1:], frames[:, 1:]), **self.baselines}
+
+
+def _mse(a: torch.Tensor, b: torch.Tensor) -> float:
+    return round(torch.mean((a.float() - b.float()) ** 2).item(), 6)
 
 
 def _save_atomic(state: dict, path: Path) -> None:
@@ -138,9 +190,11 @@ def sample_gif(model: torch.nn.Module, data: Sequences, vectors: StepVectors, pa
 
 
 def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, out_dir: Path, run=None,
-                show_progress: bool = True, resume_dir: Path = RESUME_DIR, stop_after: int | None = None) -> dict:
-    """Trains, writes out_dir/video.pt, returns the run's numbers (rank 0; other ranks: {}).
-    `stop_after` ends the run after that many steps as if it were killed there (for tests)."""
+                show_progress: bool = True, resume_dir: Path = RESUME_DIR, stop_after: int | None = None,
+                held_out: Sequences | None = None) -> dict:
+    """Trains on `data`, writes out_dir/video.pt, returns the run's numbers (rank 0; other ranks: {}),
+    `held_out`'s errors after each epoch among them. `stop_after` ends the run after that many
+    steps as if it were killed there (for tests)."""
     from seepp.core.progress import progress_bar
 
     with distributed() as (rank, world, device):
@@ -156,14 +210,15 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         supervise = CopySupervision(params, data, conditioner) if params.model == "ecsm_copy" else None
         optimizer = torch.optim.Adam(model.parameters(), lr=params.learning_rate, betas=(params.beta1, 0.999))
         noise = torch.Generator(device=device).manual_seed(params.seed * 1000 + rank)
-        resume = Path(resume_dir) / run_key(params, conditioner, data) / RESUME_FILE
-        step, history = 0, []
+        resume = Path(resume_dir) / run_key(params, conditioner, data, held_out) / RESUME_FILE
+        held_errors = HeldOutErrors(params, held_out, conditioner, device) if held_out is not None and rank == 0 else None
+        step, history, held_history = 0, [], []
         if resume.is_file():
             state = torch.load(resume, weights_only=True, map_location=device)
             model.load_state_dict(state["model"])
             optimizer.load_state_dict(state["optimizer"])
             noise.set_state(state["noise"][rank % len(state["noise"])])  # another process count: noise differs
-            step, history = state["step"], state["history"]
+            step, history, held_history = state["step"], state["history"], state["held_out"]
             if rank == 0:
                 print(f"train: resuming from step {step} of {total} ({resume})")
         trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
@@ -196,8 +251,13 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
                     run.log_step(step, loss=loss, mse=mse, kl=kl)
                 advance()
                 last_of_epoch = step % steps_per_epoch == 0
+                if last_of_epoch and held_errors is not None:
+                    held_history.append({"epoch": step // steps_per_epoch, "step": step, **held_errors(model)})
+                    if run is not None:
+                        run.log_step(step, **{f"held_out_{k}": v for k, v in held_history[-1].items()
+                                              if k in ("loss", "mse", "rollout_mse")})
                 if step % params.checkpoint_every == 0 or (last_of_epoch and step < total):
-                    _checkpoint(resume, model, optimizer, noise, step, history, world)
+                    _checkpoint(resume, model, optimizer, noise, step, history, held_history, world)
                 if last_of_epoch and run is not None and rank == 0:
                     _log_sample(run, model, data, vectors, device, params.seed, step // steps_per_epoch)
                 if stop_after is not None and step >= stop_after and step < total:
@@ -211,14 +271,19 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
                       "state_dict": {k: v.cpu() for k, v in model.state_dict().items()}}, out_dir / VIDEO_CHECKPOINT)
         shutil.rmtree(resume.parent, ignore_errors=True)
         tail = history[-max(1, len(history) // 10):]
+        held = {}
+        if held_history:
+            best = min(held_history, key=lambda row: row["loss"])
+            held = {"held_out": {"videos": len(held_out), **{k: v for k, v in held_history[-1].items() if k != "step"},
+                                 "best_epoch": best["epoch"], "best_loss": best["loss"]}}
         return {"model": params.model, "mode": params.mode, "train_videos": len(data), "processes": world,
                 "steps": total, "resumed_from": resumed_from, "epochs": params.run_epochs, "global_batch": batch_size,
                 "parameters": parameter_count(model),
                 "final_loss": round(sum(h[1] for h in tail) / len(tail), 6),
                 "final_mse": round(sum(h[2] for h in tail) / len(tail), 6),
                 "final_kl": round(sum(h[3] for h in tail) / len(tail), 4),
-                "frames_per_second": round(frames_seen * world / seconds, 1) if seconds > 0 else None,
-                "history": history}
+                **held, "frames_per_second": round(frames_seen * world / seconds, 1) if seconds > 0 else None,
+                "history": history, "held_out_history": held_history}
 
 
 class CopySupervision:
@@ -243,7 +308,7 @@ class CopySupervision:
         return frames, {"state": state, "object_vectors": self.object_vectors}
 
 
-def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, world: int) -> None:
+def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, held_history: list, world: int) -> None:
     """Every process's noise state, gathered; rank 0 writes."""
     states = [noise.get_state()]
     if world > 1:
@@ -251,7 +316,8 @@ def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, w
         dist.all_gather_object(states, noise.get_state())
     if not dist.is_initialized() or dist.get_rank() == 0:
         _save_atomic({"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                      "noise": [s.cpu() for s in states], "step": step, "history": history}, path)
+                      "noise": [s.cpu() for s in states], "step": step, "history": history,
+                      "held_out": held_history}, path)
 
 
 def _log_sample(run, model, data, vectors, device, seed: int, epoch: int) -> None:
@@ -261,12 +327,16 @@ def _log_sample(run, model, data, vectors, device, seed: int, epoch: int) -> Non
         run.client.log_artifact(run.run_id, str(path), "samples")
 
 
-def loss_curve(history: list, points: int = 400) -> list[dict]:
-    """The loss history thinned to about `points` rows (means over windows), for dvc plots."""
-    window = max(1, math.ceil(len(history) / points))
+def loss_curve(history: list, held_history: list, steps_per_epoch: int) -> list[dict]:
+    """One row per epoch, for dvc plots: the epoch's mean training loss, error and KL beside the
+    held-out videos' numbers after it (the per-step history is in MLflow)."""
+    held = {row["epoch"]: row for row in held_history}
     rows = []
-    for start in range(0, len(history), window):
-        chunk = history[start:start + window]
-        rows.append({"step": chunk[-1][0], **{name: round(sum(h[i] for h in chunk) / len(chunk), 6)
-                                              for i, name in ((1, "loss"), (2, "mse"), (3, "kl"))}})
+    for start in range(0, len(history), steps_per_epoch):
+        chunk = history[start:start + steps_per_epoch]
+        epoch = start // steps_per_epoch + 1
+        row = {"epoch": epoch, "step": chunk[-1][0],
+               **{name: round(sum(h[i] for h in chunk) / len(chunk), 6) for i, name in ((1, "loss"), (2, "mse"), (3, "kl"))}}
+        row.update({f"held_out_{k}": v for k, v in held.get(epoch, {}).items() if k not in ("epoch", "step")})
+        rows.append(row)
     return rows
