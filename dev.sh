@@ -2,7 +2,7 @@
 # Sets up the virtual environment (outside the clone, rebuilt when pyproject.toml
 # changes) and runs the project's two jobs:
 #   ./dev.sh repro [--profile NAME]   the DVC pipeline (default profile: params.yaml)
-#   ./dev.sh test                     the test suite, the whole pipeline on the ci profile, then its gate
+#   ./dev.sh test                     the test suite, the whole pipeline on the ci profile (in a scratch copy), then its gate
 #   ./dev.sh shell                    a shell inside the environment
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -31,7 +31,20 @@ export PATH="$VENV/bin:$PATH"
 
 case "${1:-}" in
     repro) shift; seepp repro "$@" ;;
-    test) shift; pytest -q "$@" && seepp repro --profile ci && seepp check ;;
+    test) shift
+        pytest -q "$@"
+        # The ci pipeline runs in a scratch copy of the working tree (tracked and untracked files, no data,
+        # no cache), so the committed results, dvc.lock and params.yaml stay as they are.
+        scratch="$(mktemp -d "${TMPDIR:-/tmp}/seepp-ci.XXXXXX")"
+        git ls-files -z --cached --others --exclude-standard | while IFS= read -r -d '' f; do
+            [ -e "$f" ] && printf '%s\0' "$f"
+        done | tar --null -T - -cf - | tar -xf - -C "$scratch"
+        (cd "$scratch" && git init -q && git add -A \
+            && git -c user.name=seepp -c user.email=seepp@localhost commit -qm "./dev.sh test: scratch copy" \
+            && seepp repro --profile ci) || { echo "dev.sh: the ci run failed; it is in $scratch" >&2; exit 1; }
+        seepp check --run "$scratch" || { echo "dev.sh: the ci run is kept in $scratch" \
+            "(\`seepp check --update --run $scratch\` writes the baseline from it)" >&2; exit 1; }
+        rm -rf "$scratch" ;;
     shell) exec "${SHELL:-bash}" ;;
     *) echo "usage: ./dev.sh repro [--profile NAME] | test [PYTEST ARGS] | shell" >&2; exit 2 ;;
 esac

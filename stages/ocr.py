@@ -29,6 +29,7 @@ def main():
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",
                    **metrics, "training": training}
+        run.log_model(OCR_DIR)
         run.log_metrics(metrics)
     write_json(OCR_METRICS, metrics)
     write_json(OCR_BLUR_PLOT, blur_curve)

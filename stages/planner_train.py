@@ -20,6 +20,7 @@ def main():
     train, _ = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
     with tracked_run("planner_train", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
         training = train_planner(train, planner_params, PLANNER_DIR, run)
+        run.log_model(PLANNER_DIR)
         run.log_metrics(training)
     write_json(PLANNER_TRAIN_METRICS, {"split": split, **training})
     print(f"planner_train: {training['steps']} steps on {training['examples']} plans, "

@@ -56,7 +56,8 @@ def main():
             spec |= {"identity": encoder.identity, "dim": encoder.dim} if encoder else {}
             metrics["zero_shot"] = "n/a: a text-only encoder"
         run.log_metrics(metrics)
-    write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
+        write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
+        run.log_model(TEXT_ENCODER_DIR)
     write_json(TEXT_ENCODER_METRICS, metrics)
     if isinstance(metrics["zero_shot"], dict):
         shot = metrics["zero_shot"]

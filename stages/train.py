@@ -43,6 +43,7 @@ def main():
         history, held_history = metrics.pop("history"), metrics.pop("held_out_history")
         metrics = {"split": split, **metrics, "encoder": (spec or {}).get("identity", MODELS[video.model][0])}
         run.log_metrics(metrics)
+        run.log_model(VIDEO_DIR)
     write_json(TRAIN_METRICS, metrics)
     write_json(TRAIN_LOSS_PLOT, loss_curve(history, held_history, metrics["steps"] // metrics["epochs"]))
     print(f"train: {video.model} on the {split} split, {metrics['steps']} steps, final mse {metrics['final_mse']}, "

@@ -50,7 +50,7 @@ def test_bad_params_fail_cleanly_and_write_nothing(tmp_path, tiny_params, change
     out = tmp_path / "raw"
     result = seepp("render", "--params", str(write_params(tmp_path, params)), "--out", str(out), "--quiet")
     assert_one_clean_line(result, fragment)
-    assert not out.exists() and not (tmp_path / "raw.partial").exists()
+    assert not out.exists() and not list(tmp_path.glob("*.partial"))
 
 
 def test_word_list_with_a_bad_entry_is_named(tmp_path, tiny_params):
@@ -113,6 +113,16 @@ def test_bench_render_reports_both_modes(tmp_path, tiny_params):
     (["imagine", "Spell the word MAT3", "--seed", "1"], "not a 4-letter word"),
     (["imagine", "Spell the word MATE"], "--scene VIDEO_ID or --seed N"),
     (["read", "nowhere.png"], "no such file"),
+    (["plan", "Spell the word MATE", "--num-plans", "100000"], "--num-plans must be from 1 to 256"),
+    (["plan", "Spell the word MATE", "--seed", "-1"], "--seed must be at least 0"),
+    (["imagine", "Spell the word MATE", "--seed", "-1"], "--seed must be at least 0"),
+    (["imagine", "Spell the word MATE", "--seed", "1", "--tile", "0"], "--tile must be from 16 to 1024"),
+    (["imagine", "Spell the word MATE", "--seed", "1", "--samples", "600"], "--samples must be from 1 to 64"),
+    (["imagine", "Spell the word MATE", "--seed", "1", "--out", "/proc/seepp/x.gif"], "cannot write into /proc/seepp"),
+    (["imagine", "Spell the word MATE", "--seed", "1", "--frames", "/proc/seepp"], "--frames: cannot write"),
+    (["show", "v00001", "--out", "/proc/seepp/x.png"], "--out: cannot write into"),
+    (["show", "v00001", "--tile", "0"], "--tile"),
+    (["render", "--workers", "-1"], "--workers must be at least 0"),
 ])
 def test_bad_arguments_are_answered_before_torch_or_pybullet_load(tmp_path, args, fragment):
     """-X importtime lists every module the command imported: a wrong task or path must not wait for torch."""

@@ -124,7 +124,7 @@ def test_a_failure_mid_render_leaves_nothing_behind(tmp_path, tiny_params, monke
     with pytest.raises(SeeppError, match="episodes in a row failed"):
         render_dataset(tiny_params, out, workers=1, show_progress=False)
     assert len(calls) > 2  # the first shard was written before the failure
-    assert not out.exists() and not (tmp_path / "raw.partial").exists()
+    assert not out.exists() and not list(tmp_path.glob("*.partial"))
 
 
 def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
@@ -157,3 +157,61 @@ def test_paper_profile_has_the_papers_split_sizes(default_params):
     unseen_test_words = {w for w, side in zip(words, split_unseen) if side == "test"}
     unseen_train_words = {w for w, side in zip(words, split_unseen) if side == "train"}
     assert (len(unseen_train_words), len(unseen_test_words)) == (2987, 381)
+
+
+def _children(pid: int) -> list[int]:
+    from pathlib import Path
+
+    found = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            if f"\nPPid:\t{pid}\n" in status.read_text():
+                found.append(int(status.parent.name))
+        except OSError:
+            continue
+    return found
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:
+        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_identical(dataset, tmp_path):
+    """SIGKILL a 2-worker render once a shard is on disk: its workers die with it; a render started
+    beside it fails at once without touching its files; the re-run's dataset equals an uninterrupted one."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "raw"
+    script = (f"import json; from seepp.data.render import render_dataset; "
+              f"render_dataset(json.loads({json.dumps(json.dumps(dataset['params']))}), {str(out)!r}, workers=2, "
+              "show_progress=False)")
+    process = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 240
+    while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
+        time.sleep(0.2)
+    assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
+    with pytest.raises(SeeppError, match="another render is writing"):
+        render_dataset(dataset["params"], out, workers=1, show_progress=False)
+    workers = _children(process.pid)
+    assert workers
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    deadline = time.time() + 20
+    while any(_alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not any(_alive(w) for w in workers), "a worker outlived the render"
+    assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
+    index = render_dataset(dataset["params"], out, workers=2, show_progress=False)
+    assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
+    assert index == dataset[2]["index"]
+    assert sorted(os.listdir(out)) == sorted(os.listdir(dataset[2]["raw"]))

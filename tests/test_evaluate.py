@@ -62,6 +62,53 @@ def test_lpips_is_na_without_alexnet_weights(tmp_path, monkeypatch):
     assert summary["best_of_n"]["cvvdp_jod"] == 8.0
 
 
+class _Planted:
+    """A pickle that runs a command when unpickled whole (what torchvision's loader would do)."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+
+        return os.system, (f"touch {self.marker}",)
+
+
+def test_lpips_reads_the_alexnet_weights_as_tensors_after_checking_their_hash(tmp_path, monkeypatch):
+    import pickle
+
+    import torch
+    from torchvision.models import alexnet
+
+    from seepp.core.errors import SeeppError
+    from seepp.core.files import file_sha256
+    from seepp.evaluation import image_metrics
+
+    monkeypatch.setattr(torch.hub, "get_dir", lambda: str(tmp_path))
+    (tmp_path / "checkpoints").mkdir()
+    planted, marker = tmp_path / "checkpoints" / image_metrics.ALEXNET_WEIGHTS, tmp_path / "ran"
+    planted.write_bytes(pickle.dumps(_Planted(marker)))
+    with pytest.raises(SeeppError, match="SHA-256"):
+        Lpips.load()
+    # a planted file whose hash even matches the name's is refused by the weights-only loader
+    named = tmp_path / "checkpoints" / f"alexnet-owt-{file_sha256(planted)[:8]}.pth"
+    planted.rename(named)
+    monkeypatch.setattr(image_metrics, "ALEXNET_WEIGHTS", named.name)
+    with pytest.raises(SeeppError, match="not a readable checkpoint"):
+        Lpips.load()
+    assert not marker.exists()
+    # real (here untrained) AlexNet weights: loaded into lpips' trunk, identical frames at distance 0
+    weights = tmp_path / "alexnet.pth"
+    torch.save(alexnet(weights=None).state_dict(), weights)
+    real = weights.rename(tmp_path / "checkpoints" / f"alexnet-owt-{file_sha256(weights)[:8]}.pth")
+    monkeypatch.setattr(image_metrics, "ALEXNET_WEIGHTS", real.name)
+    metric = Lpips.load()
+    frames = np.random.default_rng(0).integers(0, 255, (2, 64, 64, 3), dtype=np.uint8)
+    assert metric(frames, frames) == pytest.approx([0, 0], abs=1e-6)
+    trunk = torch.load(real, weights_only=True)
+    assert torch.equal(metric.model.net.slice1[0].weight, trunk["features.0.weight"])
+
+
 def test_plan_scores_by_hand():
     boards = planned_boards(PLAN)
     assert boards[0] == [Obj("red", "M"), None, None, None]

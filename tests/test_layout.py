@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,3 +126,22 @@ def test_the_readme_layout_table_says_what_each_layer_re_runs():
         layer = row[0].strip("|` /")
         named = {part.strip("` |") for part in row[-1].split(",")} - {"nothing (no stage imports it)"}
         assert named == {name for name, stage in stages.items() if f"seepp/{layer}" in stage["deps"]}, layer
+
+
+@pytest.mark.slow
+def test_a_stage_runs_the_code_of_the_clone_it_runs_in(tmp_path):
+    """The shared venv's editable install points at one clone; a stage run in another must import
+    that other clone's package, as `dvc repro` runs it (`python -m stages.NAME` from the clone's root)."""
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+    (clone / "params.yaml").write_text((clone / "params.yaml").read_text() + "\nno_such_key: 1\n")
+    report = ("import atexit, runpy, sys\n"
+              "atexit.register(lambda: print('\\n'.join(sorted(m.__file__ for m in list(sys.modules.values())"
+              " if m.__name__.split('.')[0] == 'seepp' and getattr(m, '__file__', None)))))\n"
+              "sys.argv = ['train']\n"
+              "runpy.run_module('stages.train', run_name='__main__')\n")
+    result = subprocess.run([sys.executable, "-c", report], cwd=clone, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "unknown key no_such_key" in result.stderr  # it ran, and stopped at the params
+    imported = result.stdout.split()
+    assert any(path.endswith("seepp/video/train.py") for path in imported)  # what the stage imports
+    assert all(Path(path).is_relative_to(clone) for path in imported), imported

@@ -1,4 +1,4 @@
-"""The planner: its judge, its tokenizer, a tiny real training run, the CLI, tracking."""
+"""The planner: its judge, its tokenizer, a tiny real training run, the CLI."""
 
 import json
 import subprocess
@@ -188,27 +188,6 @@ def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
             assert set(step) == {"text", "color", "letter", "relation", "reference"}
     missing_scene = seepp("plan", task, "--model", model_dir)
     assert missing_scene.returncode == 2 and "scene-aware" in missing_scene.stderr
-
-
-def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
-    from mlflow.tracking import MlflowClient
-
-    from seepp.core.tracking import EXPERIMENT, repo_root, tracked_run
-
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
-    monkeypatch.setenv("DVC_EXP_NAME", "test-exp")
-    with tracked_run("planner", {"planner": {"n_layer": 2}, "seed": 0}) as run:
-        for step in range(3):
-            run.log_step(step, loss=1.0 / (step + 1))
-        run.log_metrics({"test_words": {"task_success": 99.5}})
-    client = MlflowClient(uri)
-    [found] = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
-    assert found.data.params["planner.n_layer"] == "2"
-    assert found.data.tags["dvc_exp"] == "test-exp" and found.data.tags["stage"] == "planner"
-    assert found.data.metrics["test_words.task_success"] == 99.5
-    assert [m.value for m in client.get_metric_history(found.info.run_id, "loss")] == [1.0, 0.5, 1 / 3]
-    assert repo_root(REPO / ".dvc" / "tmp" / "exps" / "tmpab12" / "stages") == REPO
 
 
 def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):

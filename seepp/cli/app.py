@@ -42,3 +42,34 @@ def video_row(video_id: str, manifests: Path) -> dict:
         raise SeeppError(f"no video {video_id!r} in {manifests} (ids run {videos['video_id'][0]}.."
                          f"{videos['video_id'][-1]})")
     return rows[0]
+
+
+def writable_file(path: Path, what: str, suffix: str | None = None) -> Path:
+    """An output file's folder made and tried before any work: a read-only or impossible path is one
+    line now, not a traceback after the work (or after half the outputs are written)."""
+    if suffix and path.suffix.lower() != suffix:
+        raise SeeppError(f"{what} {path}: the output is a {suffix[1:].upper()} (name it {suffix})")
+    writable_folder(path.parent, what)
+    if path.is_dir():
+        raise SeeppError(f"{what} {path} is a folder")
+    return path
+
+
+def writable_folder(folder: Path, what: str) -> Path:
+    import tempfile
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise SeeppError(f"{what}: cannot write into {folder} ({error.strerror or type(error).__name__})") from None
+    return folder
+
+
+def at_least(value: int, least: int, option: str, most: int | None = None) -> int:
+    """An integer option within its bounds, or one line naming them."""
+    if value < least or (most is not None and value > most):
+        bound = f"from {least} to {most}" if most is not None else f"at least {least}"
+        raise SeeppError(f"{option} must be {bound}, got {value}")
+    return value

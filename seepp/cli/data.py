@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import ParamsOption, app, video_row
+from seepp.cli.app import ParamsOption, app, at_least, video_row, writable_file
 from seepp.core.files import write_json
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
@@ -17,6 +17,7 @@ def render(params: Path = ParamsOption, out: Path = typer.Option(RAW_DIR, help="
            workers: int = typer.Option(0, help="worker processes (0: one per CPU core, or $SEEPP_WORKERS)"),
            quiet: bool = typer.Option(False, help="no progress bar")):
     """Render the robot-spelling videos (sharded, in parallel)."""
+    at_least(workers, 0, "--workers")
     from seepp.data.render import render_dataset
 
     index = render_dataset(load_params(params), out, workers or None, show_progress=not quiet)
@@ -42,13 +43,14 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
          tile: int = typer.Option(192, help="pixels per frame in the outputs")):
     """Keyframes of one video side by side with its plan, and a GIF of its frames."""
+    at_least(tile, 16, "--tile", 1024)
+    out = writable_file(out or Path(f"{video_id}.png"), "--out", ".png")
+    gif = writable_file(gif or out.with_suffix(".gif"), "--gif", ".gif")
     from seepp.data.manifest import read_frames
     from seepp.data.viz import frames_gif, keyframe_strip
 
     video = video_row(video_id, manifests)
     frames = read_frames(manifests, video_id)
-    out = out or Path(f"{video_id}.png")
-    gif = gif or out.with_suffix(".gif")
     keyframe_strip(video, frames, tile).save(out)
     frames_gif(frames, gif, tile)
     typer.echo(f"{out} ({video['task']}), {gif} ({frames.num_rows} frames)")

@@ -61,7 +61,9 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
 @app.command()
 def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
           baseline: Path = typer.Option(BASELINE, help="the committed baseline"),
-          floors: Path = typer.Option(FLOORS, help="the rules: exact values, floors, tolerances")):
+          floors: Path = typer.Option(FLOORS, help="the rules: exact values, floors, tolerances"),
+          run: Path = typer.Option(None, help="where the ci run's metrics are (default: here; `./dev.sh test` "
+                                   "runs it in a scratch copy)")):
     """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline; the rules of
     .ci/floors.yaml (the dataset's hash, learning floors, tolerances, the committed results' floors); and the
     committed dvc.lock against the committed code. Exit 2 when anything is broken."""
@@ -69,10 +71,10 @@ def check(update: bool = typer.Option(False, "--update", help="write the baselin
     from seepp.experiments.gate import write_baseline
 
     if update:
-        written = write_baseline(Path.cwd(), baseline)
+        written = write_baseline(Path.cwd(), baseline, run)
         typer.echo(f"{baseline}: {sum(map(len, written['metrics'].values()))} metrics at {written['commit'][:10]}")
         return
-    moved, broken = run_check(Path.cwd(), baseline, floors)
+    moved, broken = run_check(Path.cwd(), baseline, floors, run)
     if moved:
         table = Table(title=f"metrics that moved against {baseline}")
         for header in ("file", "metric", "baseline", "now", "change"):

@@ -13,15 +13,18 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.cli.app import ParamsOption, app, video_row
+from seepp.cli.app import ParamsOption, app, at_least, video_row, writable_file, writable_folder
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
 
+MAX_PLANS = 256  # sampled plans of one task: beyond it the batch outgrows memory for nothing
+MAX_SAMPLES = 64  # imagined samples of one task, each a row of the GIF
+
 
 @app.command()
 def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
-         num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan)"),
+         num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan; at most 256)"),
          scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
          image: Path = typer.Option(None, help="or a frame (PNG) whose objects the OCR's inventory reader lists "
                                     "for the scene-aware planner"),
@@ -36,8 +39,8 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     from seepp.core.grammar import parse_task
 
     word = parse_task(task)
-    if num_plans < 1:
-        raise SeeppError("--num-plans must be at least 1")
+    at_least(num_plans, 1, "--num-plans", MAX_PLANS)
+    at_least(seed, 0, "--seed")
     if scene and image:
         raise SeeppError("give --scene or --image, not both")
     _require_file(image, "--image")
@@ -76,22 +79,26 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
             seed: int = typer.Option(None, help="or render a fresh scene for the word from this seed"),
             out: Path = typer.Option(Path("imagined.gif"), help="GIF to write"),
             frames: Path = typer.Option(None, help="also write every imagined frame as PNG into this folder"),
-            samples: int = typer.Option(1, help="samples of z to imagine"),
+            samples: int = typer.Option(1, help=f"samples of z to imagine (at most {MAX_SAMPLES})"),
             sample_seed: int = typer.Option(0, help="seed of the z samples"),
             model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
             planner: Path = typer.Option(PLANNER_DIR, help="planner folder"),
             manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
-            tile: int = typer.Option(128, help="pixels per frame in the GIF")):
+            tile: int = typer.Option(128, help="pixels per frame in the GIF (16 to 1024)")):
     """Plan a task with the trained planner, then imagine it with the trained video model."""
     from seepp.core.grammar import parse_task
 
     word = parse_task(task)
     if (scene is None) == (seed is None):
         raise SeeppError("give --scene VIDEO_ID or --seed N (a freshly rendered scene)")
-    if samples < 1:
-        raise SeeppError("--samples must be at least 1")
-    if out.suffix.lower() != ".gif":
-        raise SeeppError(f"--out {out}: the output is a GIF (name it .gif)")
+    at_least(samples, 1, "--samples", MAX_SAMPLES)
+    at_least(sample_seed, 0, "--sample-seed")
+    at_least(tile, 16, "--tile", 1024)
+    if seed is not None:
+        at_least(seed, 0, "--seed")
+    writable_file(out, "--out", ".gif")
+    if frames is not None:
+        writable_folder(frames, "--frames")
     from PIL import Image
 
     from seepp.data.viz import side_by_side_gif
@@ -123,10 +130,8 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     imagined = imagine_frames(predictor, first, task.strip(), plan, samples, sample_seed)
     videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
     labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
-    out.parent.mkdir(parents=True, exist_ok=True)
     side_by_side_gif(videos, labels, out, tile)
     if frames is not None:
-        frames.mkdir(parents=True, exist_ok=True)
         for k, video in enumerate(imagined):
             for t, frame in enumerate(video):
                 Image.fromarray(frame).save(frames / f"sample{k + 1}_{t:02d}.png")
@@ -214,8 +219,7 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
     from seepp.text.encoders import load_encoder, read_spec, training_concepts
     from seepp.text.glyph_clip import scene_objects_texts
 
-    if top < 1:
-        raise SeeppError("--top must be at least 1")
+    at_least(top, 1, "--top", 156)
     spec, concepts = read_spec(encoder_dir), None
     if spec["name"] == "onehot":
         from seepp.data.manifest import read_videos

@@ -8,18 +8,24 @@ Browse with `mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1`
 
 from __future__ import annotations
 
+import getpass
 import os
+import signal
+import socket
 import subprocess
+import threading
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
+from seepp.core.files import file_lock
 from seepp.core.numbers import flatten
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 os.environ.setdefault("DO_NOT_TRACK", "true")
 
 EXPERIMENT = "seepp"
+KIND_TAG, KIND = "mlflow.experimentKind", "custom_model_development"  # the UI opens it on its runs, not GenAI's traces
 _QUEUED_WORKSPACE = f"{os.sep}.dvc{os.sep}tmp{os.sep}exps{os.sep}"
 
 
@@ -35,11 +41,44 @@ def tracking_uri() -> str:
     return os.environ.get("SEEPP_MLFLOW_URI") or f"sqlite:///{repo_root() / 'mlflow.db'}"
 
 
-def _git_sha() -> str | None:
+def _store_lock() -> Path | None:
+    """The lock file beside a sqlite store: its schema is created (migrated) by the first client
+    that opens it, and two first clients at once leave it half-made."""
+    uri = tracking_uri()
+    return Path(uri[len("sqlite:///"):] + ".lock") if uri.startswith("sqlite:///") else None
+
+
+def _git(*args: str) -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def _end_dead_runs(client, experiment_id: str) -> None:
+    """Runs this machine started that are still RUNNING though their process is gone (SIGKILL,
+    a power cut): marked FAILED, so the run list never shows a dead stage as running."""
+    host = socket.gethostname()
+    for run in client.search_runs([experiment_id], "attributes.status = 'RUNNING'", max_results=1000):
+        tags = run.data.tags
+        if tags.get("seepp.host") == host and tags.get("seepp.pid", "").isdigit() and not _alive(int(tags["seepp.pid"])):
+            client.set_tag(run.info.run_id, "seepp.ended", "its process was found dead")
+            client.set_terminated(run.info.run_id, "FAILED")
+
+
+def run_name(stage: str, params: dict, experiment: str) -> str:
+    """stage-model-split-experiment, from what the stage logs (`train-ecsm_copy-random-workspace`)."""
+    return "-".join(str(part) for part in (stage, params.get("model"), params.get("split"), experiment) if part)
 
 
 class Run:
@@ -66,6 +105,10 @@ class Run:
                           if isinstance(v, (int, float)) and not isinstance(v, bool)]
         self.flush()
 
+    def log_model(self, folder: Path):
+        """The trained model's files, as the run's `model` artifacts (what the stage wrote to its out)."""
+        self.client.log_artifacts(self.run_id, str(folder), "model")
+
     def flush(self):
         if self._pending:
             self.client.log_batch(self.run_id, metrics=self._pending)
@@ -73,23 +116,54 @@ class Run:
 
 
 @contextmanager
+def _failed_on_sigterm():
+    """SIGTERM (a queue's kill, a cluster's pre-emption) raises SystemExit, so the run ends FAILED."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
 def tracked_run(stage: str, params: dict):
-    """An MLflow run named after the stage, with its params, git sha and DVC experiment."""
+    """An MLflow run named stage-model-split-experiment, with its params, MLflow's source tags, and
+    this process's host and pid; ended FAILED if the stage raises, is interrupted or is terminated."""
     import mlflow
     from mlflow.entities import Param
     from mlflow.tracking import MlflowClient
 
     mlflow.set_tracking_uri(tracking_uri())
-    client = MlflowClient()
-    experiment = client.get_experiment_by_name(EXPERIMENT)
-    experiment_id = experiment.experiment_id if experiment else client.create_experiment(EXPERIMENT)
-    tags = {"stage": stage, "git_sha": _git_sha() or "unknown", "dvc_exp": os.environ.get("DVC_EXP_NAME", "workspace")}
-    run = client.create_run(experiment_id, run_name=stage, tags=tags)
+    experiment_name = os.environ.get("DVC_EXP_NAME", "workspace")
+    commit = _git("rev-parse", "HEAD")
+    tags = {"stage": stage, "dvc_exp": experiment_name, "git_sha": commit or "unknown",
+            "mlflow.source.name": f"stages/{stage}.py", "mlflow.source.type": "LOCAL",
+            "mlflow.user": getpass.getuser(), "seepp.host": socket.gethostname(), "seepp.pid": str(os.getpid())}
+    if commit:
+        tags["mlflow.source.git.commit"] = commit
+        tags["seepp.git_dirty"] = str(bool(_git("status", "--porcelain", "--untracked-files=no")))
+    lock = _store_lock()
+    with file_lock(lock) if lock else nullcontext():
+        client = MlflowClient()
+        experiment = client.get_experiment_by_name(EXPERIMENT)
+        experiment_id = experiment.experiment_id if experiment else client.create_experiment(EXPERIMENT)
+        if not experiment or experiment.tags.get(KIND_TAG) != KIND:
+            client.set_experiment_tag(experiment_id, KIND_TAG, KIND)
+        _end_dead_runs(client, experiment_id)
+        run = client.create_run(experiment_id, run_name=run_name(stage, params, experiment_name), tags=tags)
     handle = Run(client, run.info.run_id)
     client.log_batch(run.info.run_id, params=[Param(k, str(v)[:500]) for k, v in flatten(params).items()])
     status = "FAILED"
     try:
-        yield handle
+        with _failed_on_sigterm():
+            yield handle
         status = "FINISHED"
     finally:
         handle.flush()

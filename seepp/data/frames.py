@@ -14,6 +14,8 @@ from PIL import Image, UnidentifiedImageError
 from seepp.core.errors import SeeppError
 
 MODEL_SIZE = 64
+MAX_SIDE = 4096  # a user's image larger than this is refused before it is decoded (a 20000 px PNG is 1.2 GB)
+EIGHT_BIT = ("1", "L", "LA", "P", "PA", "RGB", "RGBA", "RGBX", "CMYK", "YCbCr")  # what converts to RGB unclipped
 
 
 def to_model_frame(image: Image.Image, name: str = "image") -> np.ndarray:
@@ -21,6 +23,8 @@ def to_model_frame(image: Image.Image, name: str = "image") -> np.ndarray:
     (PIL's box filter, the same as for the dataset's own frames); anything not square
     is refused rather than distorted."""
     width, height = image.size
+    if image.mode not in EIGHT_BIT:  # 16-bit or float pixels would clip to white on conversion
+        raise SeeppError(f"{name}: {image.mode} pixels (16-bit or float) are not an 8-bit image; save it as 8-bit RGB")
     if width != height:
         raise SeeppError(f"{name}: {width}x{height} is not square; frames are {MODEL_SIZE}x{MODEL_SIZE} "
                          "(a square image of any size is resized)")
@@ -38,8 +42,14 @@ def read_image_file(path) -> np.ndarray:
     """An image file from a user, as a model frame; one clear line when it is not an image."""
     try:
         with Image.open(path) as image:
+            if max(image.size) > MAX_SIDE:
+                raise SeeppError(f"{path}: {image.size[0]}x{image.size[1]} is larger than {MAX_SIDE} px a side; "
+                                 f"frames are {MODEL_SIZE}x{MODEL_SIZE}")
             image.load()
             return to_model_frame(image, str(path))
+    except Image.DecompressionBombError:  # PIL's own bound, met before ours can look at the size
+        raise SeeppError(f"{path}: the image is larger than {MAX_SIDE} px a side; frames are "
+                         f"{MODEL_SIZE}x{MODEL_SIZE}") from None
     except FileNotFoundError:
         raise SeeppError(f"{path}: no such file") from None
     except IsADirectoryError:

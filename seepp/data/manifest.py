@@ -36,15 +36,24 @@ def _shard_paths(raw_dir: Path) -> tuple[dict, list[tuple[Path, Path]]]:
         raise SeeppError(f"{index_path} is missing: run the render stage (dvc repro render)") from None
     except json.JSONDecodeError:
         raise SeeppError(f"{index_path} is corrupt: rerun the render stage") from None
+    try:  # valid JSON of another shape is refused here, not met as a KeyError later
+        shards = [[(shard["files"][kind]["file"], shard["files"][kind]["sha256"]) for kind in ("videos", "frames")]
+                  for shard in index["shards"]]
+        valid = all(isinstance(name, str) and "/" not in name and isinstance(sha, str)
+                    for files in shards for name, sha in files)
+    except (KeyError, TypeError):
+        valid = False
+    if not valid:
+        raise SeeppError(f"{index_path} is not a render index (shards, their files and checksums): "
+                         "rerun the render stage")
     pairs = []
-    for shard in index["shards"]:
+    for files in shards:
         paths = []
-        for kind in ("videos", "frames"):
-            entry = shard["files"][kind]
-            path = raw_dir / entry["file"]
+        for name, sha in files:
+            path = raw_dir / name
             if not path.is_file():
                 raise SeeppError(f"missing shard {path}: rerun the render stage")
-            if file_sha256(path) != entry["sha256"]:
+            if file_sha256(path) != sha:
                 raise SeeppError(f"corrupt shard {path}: its checksum differs from {index_path}")
             paths.append(path)
         pairs.append(tuple(paths))
@@ -131,11 +140,31 @@ def build_manifest(params: dict, raw_dir: Path, out_dir: Path) -> dict:
     }
 
 
-def read_videos(manifest_dir: Path) -> pa.Table:
-    path = Path(manifest_dir) / VIDEOS_FILE
+def _read_manifest(path: Path, schema: pa.Schema, filters=None, columns: list[str] | None = None) -> pa.Table:
+    """A manifest (or the `columns` of it), its schema checked before a row is used: missing,
+    truncated or of other columns is one line."""
     if not path.is_file():
         raise SeeppError(f"{path} is missing: run the manifest stage (dvc repro manifest)")
-    return pq.read_table(path)
+    fix = "rerun the manifest stage (dvc repro manifest)"
+    try:
+        found = pq.read_schema(path)
+    except (pa.ArrowException, OSError):
+        raise SeeppError(f"{path} is not a readable Parquet file: {fix}") from None
+    wanted = pa.schema([schema.field(name) for name in columns]) if columns else schema
+    have = {field.name: field for field in found}
+    wrong = [field.name for field in wanted if field.name not in have or not have[field.name].type.equals(field.type)]
+    if wrong or (columns is None and found.names != schema.names):
+        raise SeeppError(f"{path} does not have the manifest's columns" +
+                         (f" (missing or of another type: {', '.join(wrong)})" if wrong else "") + f": {fix}")
+    try:
+        return pq.read_table(path, filters=filters, columns=columns)
+    except (pa.ArrowException, OSError):
+        raise SeeppError(f"{path} is damaged: {fix}") from None
+
+
+def read_videos(manifest_dir: Path, columns: list[str] | None = None) -> pa.Table:
+    """The videos manifest, or the `columns` of it."""
+    return _read_manifest(Path(manifest_dir) / VIDEOS_FILE, schemas.VIDEOS, columns=columns)
 
 
 def video_objects(video: dict) -> list[Obj]:
@@ -145,8 +174,5 @@ def video_objects(video: dict) -> list[Obj]:
 
 def read_frames(manifest_dir: Path, video_id: str | None = None) -> pa.Table:
     """Frames, all or one video's, in frame order."""
-    path = Path(manifest_dir) / FRAMES_FILE
-    if not path.is_file():
-        raise SeeppError(f"{path} is missing: run the manifest stage (dvc repro manifest)")
     filters = [("video_id", "=", video_id)] if video_id is not None else None
-    return pq.read_table(path, filters=filters)
+    return _read_manifest(Path(manifest_dir) / FRAMES_FILE, schemas.FRAMES, filters)

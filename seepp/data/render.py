@@ -8,11 +8,14 @@ when every shard and the index are complete.
 
 from __future__ import annotations
 
+import ctypes
 import io
 import json
 import multiprocessing
 import os
 import shutil
+import signal
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +26,7 @@ import pyarrow.parquet as pq
 from PIL import Image
 
 from seepp.core.errors import SeeppError
-from seepp.core.files import file_sha256
+from seepp.core.files import file_lock, file_sha256
 from seepp.core.grammar import task_text
 from seepp.core.params import DataParams, RenderParams
 from seepp.core.policy import plan_actions, sample_order
@@ -155,7 +158,21 @@ def render_shard(shard: int, jobs: list[VideoJob], data: DataParams, render: Ren
 
 def default_workers() -> int:
     """$SEEPP_WORKERS, else one per CPU core this process may use."""
-    return int(os.environ.get("SEEPP_WORKERS") or len(os.sched_getaffinity(0)))
+    value = os.environ.get("SEEPP_WORKERS")
+    if not value:
+        return len(os.sched_getaffinity(0))
+    if not value.isdigit() or int(value) < 1:
+        raise SeeppError(f"SEEPP_WORKERS must be a whole number of processes, at least 1, got {value!r}")
+    return int(value)
+
+
+def _die_with_parent() -> None:
+    """A render worker's first act (Linux): the kernel kills it when the render process dies,
+    so a SIGKILLed render leaves no orphans behind."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: workers exit when they find the pool's pipe closed
+        pass
 
 
 def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: RenderParams, out_dir: Path,
@@ -169,12 +186,24 @@ def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: Rende
             return results
         # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=_die_with_parent) as pool:
             futures = [pool.submit(render_shard, k, s, data, render, out_dir) for k, s in enumerate(shards)]
             for future, shard_jobs in zip(futures, shards):
                 results.append(future.result())
                 advance(len(shard_jobs))
     return results
+
+
+def _check_shards(folder: Path, index: dict) -> None:
+    """Every shard the index lists is in `folder` with its checksum, and nothing else is."""
+    listed = {entry["file"]: entry["sha256"] for shard in index["shards"] for entry in shard["files"].values()}
+    present = {path.name for path in folder.iterdir()}
+    if present != set(listed) or sum(r["videos"] for r in index["shards"]) != index["videos"]:
+        raise SeeppError(f"render: the shards in {folder} differ from its index (missing: "
+                         f"{sorted(set(listed) - present)}, unlisted: {sorted(present - set(listed))}); nothing replaced")
+    for name, sha in listed.items():
+        if file_sha256(folder / name) != sha:
+            raise SeeppError(f"render: {folder / name} changed after it was written; nothing replaced")
 
 
 def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show_progress: bool = True) -> dict:
@@ -183,24 +212,30 @@ def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show
     shards = [jobs[i:i + render.videos_per_shard] for i in range(0, len(jobs), render.videos_per_shard)]
     workers = max(1, min(workers or default_workers(), len(shards)))
     out_dir = Path(out_dir)
-    tmp = out_dir.with_name(out_dir.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        results = _render_shards(shards, data, render, tmp, workers, show_progress)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    index = {
-        "videos": len(jobs),
-        "frames": sum(r["frames"] for r in results),
-        "words": len({job.word for job in jobs}),
-        "rejected_episodes": sum(r["rejected"] for r in results),
-        "image_size": render.image_size,
-        "unseen_letters": list(data.unseen_letters),
-        "shards": results,
-    }
-    (tmp / schemas.INDEX_FILE).write_text(json.dumps(index, indent=1) + "\n")
-    shutil.rmtree(out_dir, ignore_errors=True)
-    os.replace(tmp, out_dir)
+    # One render per output folder at a time; each writes its own temp folder, renamed over the
+    # output only once its index matches the shards on disk.
+    with file_lock(out_dir.with_name(f".{out_dir.name}.lock"), f"another render is writing {out_dir}: "
+                                                              "wait for it to finish"):
+        for stale in out_dir.parent.glob(f".{out_dir.name}.*.partial"):  # left by a render that was killed
+            shutil.rmtree(stale, ignore_errors=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
+        try:
+            results = _render_shards(shards, data, render, tmp, workers, show_progress)
+            index = {
+                "videos": len(jobs),
+                "frames": sum(r["frames"] for r in results),
+                "words": len({job.word for job in jobs}),
+                "rejected_episodes": sum(r["rejected"] for r in results),
+                "image_size": render.image_size,
+                "unseen_letters": list(data.unseen_letters),
+                "shards": results,
+            }
+            _check_shards(tmp, index)
+            (tmp / schemas.INDEX_FILE).write_text(json.dumps(index, indent=1) + "\n")
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        tmp.chmod(0o755)  # mkdtemp's 0700 would keep the dataset from other users
+        shutil.rmtree(out_dir, ignore_errors=True)
+        os.replace(tmp, out_dir)
     return index

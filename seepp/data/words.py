@@ -30,14 +30,19 @@ def load_words(source: str) -> list[str]:
     path = Path(source)
     if not path.is_file():
         raise SeeppError(f"word list not found: {source}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise SeeppError(f"{source} is not UTF-8 text (byte {error.start}); save it as UTF-8") from None
     words = set()
-    for number, line in enumerate(path.read_text().splitlines(), 1):
-        word = line.strip().upper()
+    for number, line in enumerate(text.splitlines(), 1):
+        word = line.strip()
         if not word:
             continue
-        if len(word) != WORD_LENGTH or not all(ch in LETTERS for ch in word):
-            raise SeeppError(f"{source}:{number}: {line.strip()!r} is not a {WORD_LENGTH}-letter word")
-        words.add(word)
+        # checked before upper-casing, which turns the ligature "ﬁve" into FIVE and the dotless "ıdea" into IDEA
+        if len(word) != WORD_LENGTH or not all(ch.upper() in LETTERS and ch.isascii() for ch in word):
+            raise SeeppError(f"{source}:{number}: {word!r} is not a {WORD_LENGTH}-letter word of A-Z")
+        words.add(word.upper())
     if not words:
         raise SeeppError(f"word list is empty: {source}")
     return sorted(words)

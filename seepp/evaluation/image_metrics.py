@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -50,12 +51,33 @@ class Lpips:
 
     @classmethod
     def load(cls) -> Lpips | None:
-        if alexnet_weights() is None:
+        """The trunk's weights are read by us, not by torchvision (which unpickles them whole,
+        code and all, with no hash check): their SHA-256 must begin with the hash torchvision
+        names the file by, and they are loaded as tensors only."""
+        path = alexnet_weights()
+        if path is None:
             return None
-        import lpips
+        from seepp.core.errors import SeeppError
+        from seepp.core.files import file_sha256
+        from seepp.nn.training import load_checkpoint, load_weights
 
-        with contextlib.redirect_stdout(io.StringIO()):  # lpips prints its set-up
-            return cls(lpips.LPIPS(net="alex", verbose=False).eval())
+        expected = ALEXNET_WEIGHTS.rsplit("-", 1)[1].split(".")[0]
+        if not file_sha256(path).startswith(expected):
+            raise SeeppError(f"{path}: its SHA-256 does not begin {expected}, as torchvision's AlexNet weights' does: "
+                             "delete it (LPIPS is then reported n/a) or replace it with the real file")
+        import lpips
+        from torchvision.models import alexnet
+
+        fix = "delete it (LPIPS is then reported n/a) or replace it with torchvision's file"
+        trunk = alexnet(weights=None)
+        load_weights(trunk, load_checkpoint(path, fix), path, fix)
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():  # lpips prints its set-up and
+            warnings.simplefilter("ignore", UserWarning)  # calls torchvision's deprecated `pretrained=`
+            model = lpips.LPIPS(net="alex", pnet_rand=True, verbose=False)  # pnet_rand: no download
+        for part in (model.net.slice1, model.net.slice2, model.net.slice3, model.net.slice4, model.net.slice5):
+            for index, layer in part.named_children():  # lpips names each layer by its index in AlexNet's features
+                layer.load_state_dict(trunk.features[int(index)].state_dict())
+        return cls(model.eval())
 
     def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """[n, H, W, 3] pairs -> n distances."""

@@ -191,19 +191,24 @@ def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
     return wrong
 
 
-def write_baseline(root: Path, path: Path) -> dict:
+def write_baseline(root: Path, path: Path, run: Path | None = None) -> dict:
+    """The baseline from the metrics of the ci run in `run` (default: the working tree)."""
     commit = git(root, "rev-parse", "HEAD").stdout.decode().strip()
     baseline = {"written_by": "seepp check --update, after seepp repro --profile ci", "commit": commit,
-                "metrics": read_metrics(root)}
+                "metrics": read_metrics(Path(run or root))}
     path.write_text(json.dumps(baseline, indent=2, sort_keys=True) + "\n")
     return baseline
 
 
-def check(root: Path, baseline_path: Path, floors_path: Path) -> tuple[list[dict], list[str]]:
-    """-> (the diff against the baseline, the broken rules)."""
+def check(root: Path, baseline_path: Path, floors_path: Path, run: Path | None = None) -> tuple[list[dict], list[str]]:
+    """-> (the diff against the baseline, the broken rules). The ci run's metrics are read from `run`
+    (default: the working tree; `./dev.sh test` runs the ci pipeline in a scratch copy), the committed
+    results from git at `root`."""
     if not baseline_path.is_file() or not floors_path.is_file():
         raise SeeppError(f"no {baseline_path} or {floors_path}: run the ci profile, then `seepp check --update`")
-    current, baseline = read_metrics(root), json.loads(baseline_path.read_text())["metrics"]
+    if run is not None and not (Path(run) / "dvc.yaml").is_file():
+        raise SeeppError(f"--run {run}: no pipeline there (a copy of the repository after `seepp repro --profile ci`)")
+    current, baseline = read_metrics(Path(run or root)), json.loads(baseline_path.read_text())["metrics"]
     rules = yaml.safe_load(floors_path.read_text()) or {}
     broken = broken_exact(rules.get("exact"), baseline, current)
     broken += broken_floors(rules.get("ci"), current, "this run")

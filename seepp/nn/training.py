@@ -1,10 +1,14 @@
-"""What the training loops share: where they run and their learning-rate schedule."""
+"""What the training loops share: where they run, their learning-rate schedule, and reading
+back what they wrote."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import torch
+
+from seepp.core.errors import SeeppError
 
 
 def device() -> torch.device:
@@ -17,3 +21,30 @@ def warmup_cosine(optimizer: torch.optim.Optimizer, total_steps: int) -> torch.o
     warmup = max(1, total_steps // 20)
     return torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * s / total_steps)))
+
+
+def load_checkpoint(path: Path, fix: str, keys: tuple[str, ...] = ()) -> dict:
+    """A checkpoint's tensors (weights only: no pickled code runs), or one line naming the file
+    and `fix` (what rewrites it) when it is empty, truncated, not a checkpoint or lacks `keys`."""
+    path = Path(path)
+    try:
+        if path.stat().st_size == 0:
+            raise SeeppError(f"{path} is empty: {fix}")
+        state = torch.load(path, weights_only=True, map_location="cpu")
+    except SeeppError:
+        raise
+    except Exception as error:  # torch raises RuntimeError, UnpicklingError, EOFError, ... for a damaged file
+        raise SeeppError(f"{path} is not a readable checkpoint ({type(error).__name__}): {fix}") from None
+    missing = [key for key in keys if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise SeeppError(f"{path} is not this kind of checkpoint (no {', '.join(missing)}): {fix}")
+    return state
+
+
+def load_weights(module: torch.nn.Module, state_dict: dict, path: Path, fix: str) -> None:
+    """module.load_state_dict, with wrong keys or shapes one line naming the file."""
+    try:
+        module.load_state_dict(state_dict)
+    except (RuntimeError, KeyError, TypeError, ValueError) as error:
+        first = str(error).strip().splitlines()[0][:160] if str(error).strip() else type(error).__name__
+        raise SeeppError(f"{path} does not fit the model it describes ({first}): {fix}") from None

@@ -22,10 +22,12 @@ from torch import nn
 from torch.nn import functional as F
 
 from seepp.core.errors import SeeppError
+from seepp.core.files import atomic_path
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS, Obj
 from seepp.core.paths import OCR_DIR
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import crops_at, images_to_tensor
+from seepp.nn.training import load_checkpoint, load_weights
 
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
 N_LETTER_CLASSES, N_COLOR_CLASSES = len(LETTERS) + 1, len(COLORS) + 1
@@ -153,7 +155,8 @@ def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
 def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:
     model_dir.mkdir(parents=True, exist_ok=True)
     path = model_dir / CHECKPOINT
-    torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, path)
+    with atomic_path(path) as tmp:  # killed mid-write, the old file (or none) stays, never half of one
+        torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, tmp)
     return path
 
 
@@ -164,9 +167,13 @@ class OcrReader:
         path = Path(model_dir) / CHECKPOINT
         if not path.is_file():
             raise SeeppError(f"no OCR at {path}: train it with `dvc repro ocr`")
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-        self.net = OcrNet(**checkpoint["config"])
-        self.net.load_state_dict(checkpoint["state_dict"])
+        fix = "retrain it with `dvc repro ocr`"
+        checkpoint = load_checkpoint(path, fix, ("config", "state_dict"))
+        try:
+            self.net = OcrNet(**checkpoint["config"])
+        except (TypeError, ValueError) as error:
+            raise SeeppError(f"{path} holds an unknown OCR config ({error}): {fix}") from None
+        load_weights(self.net, checkpoint["state_dict"], path, fix)
         self.net.eval()
 
     def read_tensor(self, images: torch.Tensor, batch_size: int = 256) -> list[Reading]:

@@ -104,8 +104,13 @@ class Planner:
         model_dir = Path(model_dir)
         if not (model_dir / "config.json").is_file():
             raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner_train`")
-        self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
-        self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
+        try:
+            self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
+            self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
+        except Exception as error:  # transformers raises OSError, ValueError, safetensors' own errors, ...
+            first = str(error).strip().splitlines()[0][:160] if str(error).strip() else ""
+            raise SeeppError(f"the planner in {model_dir} cannot be loaded ({type(error).__name__}: {first}): "
+                             "retrain it with `dvc repro planner_train`") from None
         self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
 
     def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,

@@ -376,7 +376,7 @@ def training_videos(root) -> dict[str, frozenset[str]]:
     path = Path(root) / MANIFEST_DIR / VIDEOS_FILE
     if not path.is_file():
         return {}
-    videos = read_videos(path.parent).select(["video_id", *(f"split_{split}" for split in SPLITS)]).to_pylist()
+    videos = read_videos(path.parent, ["video_id", *(f"split_{split}" for split in SPLITS)]).to_pylist()
     return {split: frozenset(ids["video_id"] for ids in train_test(videos, split)[0]) for split in SPLITS}
 
 

@@ -25,8 +25,8 @@ import torch
 from seepp.core.errors import SeeppError
 from seepp.core.files import atomic_path, file_sha256
 from seepp.core.paths import SPEC_FILE, TEXT_ENCODER_DIR
+from seepp.core.registry import ENCODERS
 
-ENCODERS = ("clip", "minilm", "onehot")
 CACHE_DIR = Path(os.environ.get("SEEPP_CACHE", Path.home() / ".cache" / "seepp")) / "text_embeddings"
 # See-PP's own small CLIP, pretrained in the pipeline on rendered glyphs and captions.
 GLYPH_CLIP = "seepp-glyph-clip"
@@ -60,9 +60,12 @@ class TextEncoder:
         if self._cache is None:
             self._cache = {}
             if self.cache_dir is not None and self._cache_file().is_file():
-                stored = torch.load(self._cache_file(), weights_only=True)
-                if stored["identity"] == self.identity:  # a hash collision would otherwise mix encoders
-                    self._cache = dict(zip(stored["texts"], stored["vectors"]))
+                try:
+                    stored = torch.load(self._cache_file(), weights_only=True)
+                    if stored["identity"] == self.identity:  # a hash collision would otherwise mix encoders
+                        self._cache = dict(zip(stored["texts"], stored["vectors"]))
+                except Exception:  # a damaged cache is only a cache: re-encode, and the next write replaces it
+                    self._cache = {}
         return self._cache
 
     def encode(self, texts: list[str]) -> torch.Tensor:
@@ -128,8 +131,10 @@ def register_glyph_clip() -> None:
     if GLYPH_CLIP in open_clip.list_models():
         return
     path = CACHE_DIR.parent / "open_clip" / f"{GLYPH_CLIP}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(GLYPH_CLIP_CONFIG, indent=2))
+    text = json.dumps(GLYPH_CLIP_CONFIG, indent=2)
+    if not path.is_file() or path.read_text() != text:  # rewritten in place, a parallel reader could see half of it
+        with atomic_path(path) as tmp:
+            tmp.write_text(text)
     open_clip.add_model_config(path)
 
 
@@ -168,7 +173,13 @@ def read_spec(encoder_dir: Path = TEXT_ENCODER_DIR) -> dict:
     path = Path(encoder_dir) / SPEC_FILE
     if not path.is_file():
         raise SeeppError(f"no text encoder at {path}: run `dvc repro text_encoder`")
-    return json.loads(path.read_text())
+    try:
+        spec = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise SeeppError(f"{path} is corrupt: rerun `dvc repro text_encoder`") from None
+    if not isinstance(spec, dict) or spec.get("name") not in ENCODERS:
+        raise SeeppError(f"{path} names no known encoder ({', '.join(ENCODERS)}): rerun `dvc repro text_encoder`")
+    return spec
 
 
 def load_encoder(spec: dict, concepts: list[str] | None = None, cache_dir: Path | None = CACHE_DIR) -> TextEncoder:

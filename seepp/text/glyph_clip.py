@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw, ImageFilter, ImageFont
 
+from seepp.core.files import atomic_path
 from seepp.core.grammar import COLORS, LETTERS, Obj
 from seepp.core.params import GlyphClipParams
 from seepp.nn import training
@@ -185,8 +186,8 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
             if run is not None:
                 run.log_step(step, loss=losses[-1], lr=schedule.get_last_lr()[0])
             advance()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    torch.save(model.cpu().state_dict(), out_dir / GLYPH_CLIP_FILE)
+    with atomic_path(out_dir / GLYPH_CLIP_FILE) as tmp:
+        torch.save(model.cpu().state_dict(), tmp)
     tail = max(1, params.steps // 10)
     return {"steps": params.steps, "batch_size": params.batch_size,
             "distinct_images": params.pool_size + params.steps * params.refresh,

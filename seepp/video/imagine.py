@@ -27,13 +27,20 @@ class VideoPredictor:
         path = Path(model_dir) / VIDEO_CHECKPOINT
         if not path.is_file():
             raise SeeppError(f"no video model at {path}: train one with `dvc repro train`")
-        state = torch.load(path, weights_only=True, map_location="cpu")
-        self.config = VideoConfig(**state["config"])
-        self.conditioner = Conditioner.from_spec(state["conditioner"])
+        fix = "retrain it with `dvc repro train`"
+        state = training.load_checkpoint(path, fix, ("config", "conditioner", "mode", "steps_per_action", "state_dict"))
+        try:
+            self.config = VideoConfig(**state["config"])
+            self.model = build_model(self.config)
+        except (TypeError, ValueError, KeyError) as error:
+            raise SeeppError(f"{path} holds an unknown video config ({error}): {fix}") from None
+        try:
+            self.conditioner = Conditioner.from_spec(state["conditioner"])
+        except (KeyError, TypeError, AttributeError) as error:
+            raise SeeppError(f"{path} holds an unknown conditioner ({type(error).__name__}: {error}): {fix}") from None
         self.mode, self.steps_per_action = state["mode"], state["steps_per_action"]
         self.device = training.device()
-        self.model = build_model(self.config)
-        self.model.load_state_dict(state["state_dict"])
+        training.load_weights(self.model, state["state_dict"], path, fix)
         self.model.to(self.device).eval()
 
     @property

@@ -213,8 +213,12 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         resume = Path(resume_dir) / run_key(params, conditioner, data, held_out) / RESUME_FILE
         held_errors = HeldOutErrors(params, held_out, conditioner, device) if held_out is not None and rank == 0 else None
         step, history, held_history = 0, [], []
-        if resume.is_file():
-            state = torch.load(resume, weights_only=True, map_location=device)
+        state = _resumable(resume, device) if rank == 0 else None
+        if world > 1:  # every process resumes, or none: rank 0 decides, having read the file
+            decided = [state is not None]
+            dist.broadcast_object_list(decided, src=0)
+            state = _resumable(resume, device) if decided[0] and rank != 0 else state
+        if state is not None:
             model.load_state_dict(state["model"])
             optimizer.load_state_dict(state["optimizer"])
             noise.set_state(state["noise"][rank % len(state["noise"])])  # another process count: noise differs
@@ -306,6 +310,23 @@ class CopySupervision:
             pasted, objects = self.paster.paste(frames.cpu(), state.objects, state.slots, self.pasted, generator)
             frames, state = pasted.to(frames.device), replace(state, objects=objects)
         return frames, {"state": state, "object_vectors": self.object_vectors}
+
+
+def _resumable(path: Path, device) -> dict | None:
+    """The checkpoint to resume from, or None: absent, or half-written by a run killed mid-save
+    (it is set aside as .corrupt, named, and the run starts over)."""
+    if not path.is_file():
+        return None
+    try:
+        state = torch.load(path, weights_only=True, map_location=device)
+    except Exception:  # a truncated or foreign file: torch raises one of several types
+        state = None
+    if isinstance(state, dict) and all(key in state for key in ("model", "optimizer", "noise", "step", "history",
+                                                                    "held_out")):
+        return state
+    path.replace(path.with_suffix(".corrupt"))
+    print(f"train: {path} is unreadable (set aside as {path.with_suffix('.corrupt').name}); starting over")
+    return None
 
 
 def _checkpoint(path: Path, model, optimizer, noise, step: int, history: list, held_history: list, world: int) -> None:

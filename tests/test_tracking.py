@@ -1,0 +1,111 @@
+"""MLflow tracking: what a run records, its name, and the runs that die or start together."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import REPO
+
+
+def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT, repo_root, tracked_run
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
+    monkeypatch.setenv("DVC_EXP_NAME", "test-exp")
+    with tracked_run("planner", {"planner": {"n_layer": 2}, "seed": 0}) as run:
+        for step in range(3):
+            run.log_step(step, loss=1.0 / (step + 1))
+        run.log_metrics({"test_words": {"task_success": 99.5}})
+        (tmp_path / "model").mkdir()
+        (tmp_path / "model" / "weights.pt").write_bytes(b"w")
+        run.log_model(tmp_path / "model")
+    client = MlflowClient(uri)
+    [found] = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
+    assert found.data.params["planner.n_layer"] == "2"
+    assert found.data.tags["dvc_exp"] == "test-exp" and found.data.tags["stage"] == "planner"
+    assert found.info.run_name == "planner-test-exp" and found.info.status == "FINISHED"
+    assert found.data.tags["mlflow.source.git.commit"] == found.data.tags["git_sha"] != "unknown"
+    assert found.data.tags["seepp.pid"] == str(os.getpid()) and found.data.tags["mlflow.user"]
+    assert found.data.metrics["test_words.task_success"] == 99.5
+    assert [a.path for a in client.list_artifacts(found.info.run_id, "model")] == ["model/weights.pt"]
+    assert client.get_experiment_by_name(EXPERIMENT).tags["mlflow.experimentKind"] == "custom_model_development"
+    assert [m.value for m in client.get_metric_history(found.info.run_id, "loss")] == [1.0, 0.5, 1 / 3]
+    assert repo_root(REPO / ".dvc" / "tmp" / "exps" / "tmpab12" / "stages") == REPO
+
+
+def test_run_names_say_stage_model_split_and_experiment():
+    from seepp.core.tracking import run_name
+
+    assert run_name("train", {"model": "ecsm_copy", "split": "unseen"}, "exp-1a2b") == "train-ecsm_copy-unseen-exp-1a2b"
+    assert run_name("ocr", {"seed": 0}, "workspace") == "ocr-workspace"
+
+
+def test_a_failing_stage_ends_its_run_failed(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT, tracked_run
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
+    with pytest.raises(ValueError), tracked_run("ocr", {}):
+        raise ValueError("a bug")
+    client = MlflowClient(uri)
+    [found] = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
+    assert found.info.status == "FAILED"
+
+
+STAGE = """
+import sys, time
+from seepp.core.tracking import tracked_run
+with tracked_run(sys.argv[1], {{"model": "csm"}}) as run:
+    print(run.run_id, flush=True)
+    time.sleep(float(sys.argv[2]))
+"""
+
+
+def _stage(uri: str, name: str, seconds: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", STAGE.format(), name, str(seconds)], stdout=subprocess.PIPE,
+                            text=True, env={**os.environ, "SEEPP_MLFLOW_URI": uri}, cwd=REPO)
+
+
+@pytest.mark.slow
+def test_first_writers_of_a_new_store_all_succeed(tmp_path):
+    """Four stages open a store that does not exist yet, at once: its schema is made once, under a lock."""
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    stages = [_stage(uri, f"stage{i}", 0) for i in range(4)]
+    assert [p.wait(timeout=120) for p in stages] == [0, 0, 0, 0]
+    client = MlflowClient(uri)
+    runs = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
+    assert sorted(r.info.run_name for r in runs) == [f"stage{i}-csm-workspace" for i in range(4)]
+    assert {r.info.status for r in runs} == {"FINISHED"}
+
+
+@pytest.mark.slow
+def test_killed_and_terminated_stages_never_stay_running(tmp_path):
+    """SIGTERM: the run ends FAILED at once. SIGKILL leaves no chance: the next stage's run finds it dead."""
+    from mlflow.tracking import MlflowClient
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    client = MlflowClient(uri)
+    ids = {}
+    for name, sig in (("terminated", signal.SIGTERM), ("killed", signal.SIGKILL)):
+        stage = _stage(uri, name, 600)
+        ids[name] = stage.stdout.readline().strip()
+        stage.send_signal(sig)
+        stage.wait(timeout=60)
+    assert client.get_run(ids["terminated"]).info.status == "FAILED"
+    assert client.get_run(ids["killed"]).info.status == "RUNNING"  # nothing could run in a SIGKILLed process
+    later = _stage(uri, "later", 0)
+    assert later.wait(timeout=120) == 0
+    assert client.get_run(ids["killed"]).info.status == "FAILED"
+    assert client.get_run(ids["killed"]).data.tags["seepp.ended"] == "its process was found dead"
