@@ -11,8 +11,11 @@ ci:  # learning floors for the run CI has just made (ci profile: 24 videos, seco
     clean.board.empty_slots_read_empty: 80  # and empty slots read empty (ci scored 100)
   metrics/text_encoder.json:
     pretraining.final_loss: {below: pretraining.first_loss, by: 0.1}  # the glyph CLIP learns (ci: 4.63 -> 3.70)
-  # The video model at ci's scale (12 training steps) finds no letter (0%): its floors are on the committed
-  # default-profile run below; its image metrics are held to the baseline by the tolerances.
+  metrics/train.json:  # the video model on its 4 held-out training-split videos (ci: 12 steps, it finds no letter yet)
+    held_out.mse: {below: held_out.copy_previous_mse, by: 0.5}  # each keyframe from the true previous one (ci: 69 % below)
+    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.01}  # imagined from the first frame (ci: 1.8 % below)
+  # Its letters (0 % at ci's scale) have their floors on the committed default-profile run below; its image
+  # metrics are held to the baseline by the tolerances.
 tolerance:  # how far the run may move from the baseline (the same code on another machine: float noise)
   metrics/planner.json:
     free.test_words.action_success: {drop: 12.5}  # one step of the 2 test words' 8

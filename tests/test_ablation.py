@@ -80,10 +80,12 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
     md5 = hashlib.md5(b"print('x')\n").hexdigest()
     write("dvc.lock", f"schema: '2.0'\nstages:\n  planner:\n    cmd: x\n    deps:\n    - path: stages/x.py\n"
                       f"      md5: {md5}\n    params:\n      params.yaml:\n        seed: 0\n  evaluate:\n    cmd: y\n")
-    write("metrics/planner.json", {"constrained": {"task_success": 100.0, "words": 2}, "split": "random",
-                                   "hash": "abc", "seconds": 3.0})
-    write("metrics/video.json", {"final_frame_letter": {"accuracy": 4.17}, "per_keyframe": [{"letter": 1.5}],
-                                 "loss": {"first": 2.0, "final": 1.0}, "ok": True})
+    good = {"metrics/planner.json": {"constrained": {"task_success": 100.0, "words": 2}, "split": "random",
+                                     "hash": "abc", "seconds": 3.0},
+            "metrics/video.json": {"final_frame_letter": {"accuracy": 4.17}, "per_keyframe": [{"letter": 1.5}],
+                                   "loss": {"first": 2.0, "final": 1.0}, "ok": True}}
+    for name, value in good.items():
+        write(name, value)
     git("init", "-q")
     git("add", ".")
     git("commit", "-qm", "committed results")
@@ -114,6 +116,16 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
         "this run: metrics/video.json loss.final = 1.9, not below loss.first = 2.0 by 25%",
         "this run: metrics/video.json per_keyframe.0.letter = 2.5, above its ceiling 2",
         "this run: metrics/video.json final_frame_letter.accuracy fell from 4.17 to 2.0, more than its tolerance 1"]
+
+    # the ci run made in a scratch copy (./dev.sh test): its metrics are read there, the workspace's ignored
+    scratch = tmp_path / "scratch"
+    (scratch / "metrics").mkdir(parents=True)
+    (scratch / "dvc.yaml").write_text((tmp_path / "dvc.yaml").read_text())
+    for name, value in good.items():
+        (scratch / name).write_text(json.dumps(value))
+    assert check(tmp_path, tmp_path / "baseline.json", floors, run=scratch) == ([], [])
+    with pytest.raises(SeeppError, match="no pipeline there"):
+        check(tmp_path, tmp_path / "baseline.json", floors, run=tmp_path / "nowhere")
 
     # the committed results: their floors, and a dvc.lock that must match the committed code and params
     floors.write_text("committed:\n  metrics/video.json:\n    final_frame_letter.accuracy: 5\n    gone: 1\n")

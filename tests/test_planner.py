@@ -173,7 +173,10 @@ def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
 
     planner, videos, _ = tiny_planner
     video = videos[0]
-    pq.write_table(pa.Table.from_pylist([{"video_id": "v00000", "objects": video["objects"]}]),
+    from seepp.data.schemas import VIDEOS
+
+    columns = pa.schema([VIDEOS.field("video_id"), VIDEOS.field("objects")])  # what `plan --scene` reads
+    pq.write_table(pa.Table.from_pylist([{"video_id": "v00000", "objects": video["objects"]}], schema=columns),
                    tmp_path / "videos.parquet")
     model_dir = planner.model.name_or_path
     task = f"Spell the word {video['word']}"
@@ -187,7 +190,12 @@ def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
         for step in entry["steps"]:
             assert set(step) == {"text", "color", "letter", "relation", "reference"}
     missing_scene = seepp("plan", task, "--model", model_dir)
-    assert missing_scene.returncode == 2 and "scene-aware" in missing_scene.stderr
+    assert missing_scene.returncode == 2 and "scene-aware" in missing_scene.stderr and "--seed N" in missing_scene.stderr
+    # as a user types it: the bare word in lower case, on a fresh scene sampled for it
+    fresh = seepp("plan", video["word"].lower(), "--model", model_dir, "--seed", "3", "--json")
+    assert fresh.returncode == 0, fresh.stderr
+    out = json.loads(fresh.stdout)
+    assert out["task"] == task and all(any(o.endswith(" " + ch) for o in out["objects"]) for ch in video["word"])
 
 
 def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):

@@ -205,6 +205,9 @@ def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(t
     assert "runs/svg_lp-random/reports/showcase/v00002.png" in sources and "showcase/v00001.png" in sources
     # the random-split runs on v00002 and ecsm-unseen on v00001, each in the image's alt text and its caption
     assert page.read_text().count("; trained on this video)") == 3 * 2
+    # each image's three rows are named beside it, top down
+    assert page.read_text().count('<div class="rows"><span>ground truth</span><span>along the true plan</span>'
+                                  "<span>along its planner's plan</span></div><img ") == 2 * 3
     for figure in ("fig3_qualitative.png", "fig4_seen_unseen.png", "fig5_keyframe_accuracy.png"):
         with Image.open(tmp_path / "reports" / figure) as image:
             assert image.size[0] > 500
@@ -249,3 +252,33 @@ def test_wilson_intervals_stay_inside_0_to_100_and_match_a_known_value():
     assert wilson(844, 864) == (96.45, 98.5)  # ecsm_copy's final keyframe, random split
     assert wilson(0, 8) == (0.0, 32.44) and wilson(8, 8) == (67.56, 100.0)
     assert wilson(0, 0) is None
+
+
+def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
+    """`seepp exps`: the workspace and a saved run, one row each, their headline numbers from their files."""
+    import os
+    import sys
+
+    from seepp.report.report import headline
+
+    files = {"metrics/train.json": json.dumps({"train_videos": 530, "held_out": {"videos": 16, "rollout_mse": 0.004,
+                                                                                  "copy_initial_mse": 0.006}}).encode()}
+    row = headline(Run("workspace", NOW, read=files.get))
+    assert row == {"run": "workspace", "source": "workspace", "model": "ecsm_copy", "split": "random",
+                   "mode": "keyframe", "ssim": 0.81282, "copy_initial_ssim": 0.862, "final_letter": 50.0,
+                   "final_both": 50.0, "free_planner_both": 25.0, "train_videos": 530, "held_out_imagined_mse": 0.004,
+                   "held_out_copy_initial_mse": 0.006}
+    for folder, video in ((tmp_path, NOW), (tmp_path / "reports" / "runs" / "csm-unseen",
+                                             {**VIDEO, "model": "csm", "split": "unseen"})):
+        (folder / "metrics").mkdir(parents=True)
+        (folder / "metrics" / "video.json").write_text(json.dumps(video))
+        (folder / "params.yaml").write_text("seed: 0\n")
+    env = {**os.environ, "COLUMNS": "100"}
+    shown = subprocess.run([sys.executable, "-m", "seepp.cli", "exps"], cwd=tmp_path, capture_output=True, text=True,
+                           env=env, timeout=120)
+    assert shown.returncode == 0, shown.stderr
+    assert max(map(len, shown.stdout.splitlines())) <= 100
+    assert "│ workspace " in shown.stdout and "│ csm-unseen " in shown.stdout and "(0.862)" in shown.stdout
+    listed = json.loads(subprocess.run([sys.executable, "-m", "seepp.cli", "exps", "--json"], cwd=tmp_path,
+                                       capture_output=True, text=True, timeout=120).stdout)
+    assert [r["run"] for r in listed] == ["workspace", "csm-unseen"]

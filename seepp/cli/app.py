@@ -32,11 +32,11 @@ def _options(version: bool = typer.Option(False, "--version", callback=_print_ve
 ParamsOption = typer.Option(PARAMS_FILE, "--params", help="params file")
 
 
-def video_row(video_id: str, manifests: Path) -> dict:
-    """One video's manifest row; one clear line when there is no such video."""
+def video_row(video_id: str, manifests: Path, columns: list[str] | None = None) -> dict:
+    """One video's manifest row (or those columns of it); one clear line when there is no such video."""
     from seepp.data.manifest import read_videos
 
-    videos = read_videos(manifests)
+    videos = read_videos(manifests, ["video_id", *(columns or [])] if columns else None)
     rows = [v for v in videos.to_pylist() if v["video_id"] == video_id]
     if not rows:
         raise SeeppError(f"no video {video_id!r} in {manifests} (ids run {videos['video_id'][0]}.."
@@ -73,3 +73,24 @@ def at_least(value: int, least: int, option: str, most: int | None = None) -> in
         bound = f"from {least} to {most}" if most is not None else f"at least {least}"
         raise SeeppError(f"{option} must be {bound}, got {value}")
     return value
+
+
+def task_of(text: str) -> tuple[str, str]:
+    """(the task in the grammar's words, its word) from what a user types: the task itself, in any
+    case ("spell the word mate"), or the bare word ("mate")."""
+    import re
+
+    from seepp.core.grammar import parse_task
+
+    typed = " ".join(text.split())
+    match = re.fullmatch(r"(?:spell the word )?([A-Za-z0-9]+)", typed, flags=re.IGNORECASE)
+    task = f"Spell the word {match[1].upper()}" if match else typed
+    return task, parse_task(task)
+
+
+def found(path: Path, option: str) -> Path:
+    """A default input path that is missing outside the repository says so (not that data is missing)."""
+    if not path.exists() and not path.is_absolute() and not Path("dvc.yaml").is_file():
+        raise SeeppError(f"{path} is relative to the See-PP repository, and {Path.cwd()} is not one (no dvc.yaml): "
+                         f"run seepp there, or give {option}")
+    return path

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import ParamsOption, app, at_least, video_row, writable_file
+from seepp.cli.app import ParamsOption, app, at_least, found, video_row, writable_file
 from seepp.core.files import write_json
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
@@ -49,7 +49,7 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
     from seepp.data.manifest import read_frames
     from seepp.data.viz import frames_gif, keyframe_strip
 
-    video = video_row(video_id, manifests)
+    video = video_row(video_id, found(manifests, "--manifests"))
     frames = read_frames(manifests, video_id)
     keyframe_strip(video, frames, tile).save(out)
     frames_gif(frames, gif, tile)

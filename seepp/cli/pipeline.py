@@ -58,6 +58,45 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
         raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
 
 
+def _cell(value, form: str = "", paired=None) -> str:
+    if value is None:
+        return "-"
+    text = format(value, form) if isinstance(value, float) else str(value)
+    return text + (f" ({format(paired, form)})" if isinstance(paired, float) else "")
+
+
+@app.command()
+def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
+         every: bool = typer.Option(False, "--all", help="also runs at other params than the workspace's")):
+    """Every evaluated run (the workspace, DVC experiments, saved ablation runs) in one table a terminal
+    can show: SSIM beside copying the initial frame, the final keyframe's letters and letter & color
+    (the constrained and the free planner feeding it), what it trained on, its held-out error."""
+    import json
+
+    from seepp.report.report import gather_runs, headline
+
+    rows = [headline(run) for run in gather_runs(Path.cwd(), comparable_only=not every)]
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    if not rows:
+        raise SeeppError("no evaluated run here (`dvc repro evaluate`, or `seepp ablate`)")
+    table = Table(title="evaluated runs" + ("" if every else " at the workspace's params (--all: every run)"),
+                  caption="in brackets: copying the initial frame. Letters: the final board's letters against the word; "
+                          "L&C: letter & color on the final keyframe against the plan, the constrained (then the free) "
+                          "planner feeding it. Trained on: training videos (held-out ones apart)")
+    for header in ("run", "model", "split", "SSIM", "letters %", "L&C %", "free L&C %", "trained on", "held-out MSE"):
+        table.add_column(header, justify="left" if header in ("run", "model", "split") else "right",
+                         no_wrap=header in ("run", "model"))
+    for row in rows:
+        model = row["model"] + ("" if row["mode"] == "keyframe" else f" ({row['mode']})")
+        table.add_row(row["run"], model, row["split"], _cell(row["ssim"], ".3f", row["copy_initial_ssim"]),
+                      _cell(row["final_letter"], ".2f"), _cell(row["final_both"], ".2f"),
+                      _cell(row["free_planner_both"], ".2f"), _cell(row["train_videos"]),
+                      _cell(row["held_out_imagined_mse"], ".5f", row["held_out_copy_initial_mse"]))
+    Console().print(table)
+
+
 @app.command()
 def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
           baseline: Path = typer.Option(BASELINE, help="the committed baseline"),

@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.cli.app import ParamsOption, app, at_least, video_row, writable_file, writable_folder
+from seepp.cli.app import ParamsOption, app, at_least, found, task_of, video_row, writable_file, writable_folder
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
@@ -23,42 +23,51 @@ MAX_SAMPLES = 64  # imagined samples of one task, each a row of the GIF
 
 
 @app.command()
-def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "spell the word mate", or "mate")'),
          num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan; at most 256)"),
          scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
          image: Path = typer.Option(None, help="or a frame (PNG) whose objects the OCR's inventory reader lists "
                                     "for the scene-aware planner"),
+         seed: int = typer.Option(None, help="or a fresh scene for the word, sampled from this seed"),
          ocr: Path = typer.Option(OCR_DIR, help="OCR folder (for --image)"),
          as_json: bool = typer.Option(False, "--json", help="print JSON"),
          model: Path = typer.Option(PLANNER_DIR, help="planner folder"),
          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
-         seed: int = typer.Option(0, help="sampling seed"),
+         sample_seed: int = typer.Option(0, help="seed of the sampled plans (--num-plans > 1)"),
          free: bool = typer.Option(False, "--free", help="the language model alone, without grammar-constrained "
                                    "decoding (which only lets it write valid plans)")):
     """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
-    from seepp.core.grammar import parse_task
-
-    word = parse_task(task)
+    task, word = task_of(task)
     at_least(num_plans, 1, "--num-plans", MAX_PLANS)
-    at_least(seed, 0, "--seed")
-    if scene and image:
-        raise SeeppError("give --scene or --image, not both")
+    at_least(sample_seed, 0, "--sample-seed")
+    if sum(x is not None for x in (scene, image, seed)) > 1:
+        raise SeeppError("give one of --scene, --image and --seed, not several")
+    if seed is not None:
+        at_least(seed, 0, "--seed")
     _require_file(image, "--image")
+    found(model, "--model")
     from seepp.data.manifest import video_objects
     from seepp.evaluation.planner import is_valid
     from seepp.planner.decoding import Planner
 
     objects, where = None, None
     if scene:
-        objects, where = video_objects(video_row(scene, manifests)), f"the scene of {scene}"
+        row = video_row(scene, found(manifests, "--manifests"), ["objects"])
+        objects, where = video_objects(row), f"the scene of {scene}"
     elif image:
-        objects, where = list(_read_frame(image, ocr).inventory), f"the scene in {image} (as the OCR reads it)"
+        objects, where = list(_read_frame(image, found(ocr, "--ocr")).inventory), f"the scene in {image} (as the OCR reads it)"
+    elif seed is not None:
+        objects, where = _sampled_objects(word, seed), f"the scene sampled from seed {seed}"
     missing = [ch for ch in sorted(set(word))
                if objects is not None and word.count(ch) > sum(o.letter == ch for o in objects)]
     if missing:
         raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
-    plans = Planner(model).plan(word, objects, num_plans, seed, constrained=not free)
-    result = {"task": task.strip(), "plans": [{
+    planner = Planner(model)
+    if planner.scene_aware and objects is None:
+        raise SeeppError("this planner is scene-aware: give it the scene, --scene VIDEO_ID (a dataset video's), "
+                         "--image FRAME.png (the objects the OCR reads there) or --seed N (a fresh scene for the word)")
+    plans = planner.plan(word, objects, num_plans, sample_seed, constrained=not free)
+    result = {"task": task, **({"objects": [o.text for o in objects]} if objects is not None else {}), "plans": [{
         "steps": [{"text": a.text, "color": a.obj.color, "letter": a.obj.letter, "relation": a.csm.relation,
                    "reference": a.csm.reference} for a in actions or []],
         "valid": actions is not None and is_valid(word, actions),
@@ -73,7 +82,7 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
 
 
 @app.command()
-def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
+def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "mate")'),
             scene: str = typer.Option(None, help="VIDEO_ID: start from that dataset video's first frame "
                                       "(its ground truth goes beside the imagined frames)"),
             seed: int = typer.Option(None, help="or render a fresh scene for the word from this seed"),
@@ -88,7 +97,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     """Plan a task with the trained planner, then imagine it with the trained video model."""
     from seepp.core.grammar import parse_task
 
-    word = parse_task(task)
+    task, word = task_of(task)
     if (scene is None) == (seed is None):
         raise SeeppError("give --scene VIDEO_ID or --seed N (a freshly rendered scene)")
     at_least(samples, 1, "--samples", MAX_SAMPLES)
@@ -106,10 +115,10 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
     from seepp.video.imagine import VideoPredictor
     from seepp.video.imagine import imagine as imagine_frames
 
-    predictor = VideoPredictor(model)
+    predictor = VideoPredictor(found(model, "--model"))
     truth = None
     if scene is not None:
-        video = video_row(scene, manifests)
+        video = video_row(scene, found(manifests, "--manifests"))
         truth, objects = _scene_frames(video, manifests, predictor.mode)
         first = truth[0]
         if parse_task(video["task"]) != word:
@@ -121,13 +130,13 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE"'),
         missing = [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]
         if missing:
             raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
-        (plan,) = Planner(planner).plan(word, objects)
+        (plan,) = Planner(found(planner, "--planner")).plan(word, objects)
         if plan is None:
             raise SeeppError("the planner's output does not parse as a plan")
         typer.echo("\n".join(action.text for action in plan))
     else:
         typer.echo(f"({predictor.kind} imagines without a plan)")
-    imagined = imagine_frames(predictor, first, task.strip(), plan, samples, sample_seed)
+    imagined = imagine_frames(predictor, first, task, plan, samples, sample_seed)
     videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
     labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
     side_by_side_gif(videos, labels, out, tile)
@@ -149,17 +158,29 @@ def _scene_frames(video: dict, manifests: Path, mode: str):
     return sequence.frames[0].permute(0, 2, 3, 1).numpy(), video_objects(video)
 
 
-def _fresh_scene(word: str, seed: int):
-    """A new scene for `word` (the dataset's scene sampler), rendered: its first frame and objects."""
+def _sampled_scene(word: str, seed: int):
+    """A new scene for `word` from the dataset's scene sampler: the one `--seed N` names."""
     import numpy as np
-    from PIL import Image
 
     from seepp.core.grammar import COLORS
-    from seepp.data.frames import to_model_frame
     from seepp.sim.scene import sample_scene
+
+    return sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))
+
+
+def _sampled_objects(word: str, seed: int):
+    """The objects of the scene `--seed` names (`seepp imagine --seed` renders the same one)."""
+    return [p.obj for p in _sampled_scene(word, seed).placements]
+
+
+def _fresh_scene(word: str, seed: int):
+    """The scene `--seed` names, rendered: its first frame and objects."""
+    from PIL import Image
+
+    from seepp.data.frames import to_model_frame
     from seepp.sim.world import World
 
-    sampled = sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))
+    sampled = _sampled_scene(word, seed)
     world = World(64)
     try:
         world.build(sampled.board, [(p.obj, p.pose) for p in sampled.placements])
@@ -192,7 +213,7 @@ def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL 
     from seepp.core.grammar import SLOTS
 
     _require_file(image, "the image")
-    reading = _read_frame(image, model)
+    reading = _read_frame(image, found(model, "--model"))
     if as_json:
         typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))
         return
@@ -220,7 +241,7 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
     from seepp.text.glyph_clip import scene_objects_texts
 
     at_least(top, 1, "--top", 156)
-    spec, concepts = read_spec(encoder_dir), None
+    spec, concepts = read_spec(found(encoder_dir, "--encoder")), None
     if spec["name"] == "onehot":
         from seepp.data.manifest import read_videos
         from seepp.data.splits import split_name, train_test

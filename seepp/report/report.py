@@ -306,11 +306,12 @@ def _git_reader(root: Path, ref: str) -> Callable[[str], bytes | None]:
     return read
 
 
-def gather_runs(root) -> list[Run]:
-    """Every evaluated run at the workspace's params (but for VARIED): the workspace's own, each DVC
-    experiment's (its files at its commit, read with git from refs/exps, not through DVC, so this also
-    works inside a running `dvc repro`, which holds DVC's lock), and each run `seepp ablate` saved
-    under reports/runs/ (which a fresh clone, having no experiment refs, still has)."""
+def gather_runs(root, comparable_only: bool = True) -> list[Run]:
+    """Every evaluated run at the workspace's params (but for VARIED; every run at all unless
+    `comparable_only`): the workspace's own, each DVC experiment's (its files at its commit, read with
+    git from refs/exps, not through DVC, so this also works inside a running `dvc repro`, which holds
+    DVC's lock), and each run `seepp ablate` saved under reports/runs/ (which a fresh clone, having no
+    experiment refs, still has)."""
     root = Path(root)
     candidates = [("workspace", "workspace", _file_reader(root), root)]
     saved = sorted(p.name for p in (root / RUNS_DIR).iterdir() if p.is_dir()) if (root / RUNS_DIR).is_dir() else []
@@ -325,9 +326,31 @@ def gather_runs(root) -> list[Run]:
         if not video:  # no evaluate stage run: no metrics
             continue
         metrics = json.loads(video)
-        if _shared_params(read("params.yaml"), metrics.get("model")) == _shared_params(workspace, metrics.get("model")):
+        if not comparable_only or (_shared_params(read("params.yaml"), metrics.get("model"))
+                                    == _shared_params(workspace, metrics.get("model"))):
             runs.append(Run(name, metrics, source, read, folder))
     return runs
+
+
+def _final(scores: dict | None, key: str = "both"):
+    per_keyframe = (scores or {}).get("per_keyframe")
+    return per_keyframe[-1].get(key) if isinstance(per_keyframe, list) and per_keyframe else None
+
+
+def headline(run: Run) -> dict:
+    """A run's few numbers that say how it did, for `seepp exps`: one row of a terminal-wide table."""
+    model, split, mode = run.key
+    train = run.json(str(TRAIN_METRICS)) or {}
+    held = train.get("held_out", {})
+    return {"run": run.name, "source": run.source, "model": model, "split": split, "mode": mode,
+            "ssim": run.video["image_vs_truth"]["mean_over_samples"].get("ssim"),
+            "copy_initial_ssim": run.video.get("copy_initial", {}).get("image_vs_truth", {}).get(
+                "mean_over_samples", {}).get("ssim"),
+            "final_letter": run.video.get("final_frame_letter", {}).get("accuracy"),
+            "final_both": _final(run.video.get("ocr_vs_plan")),
+            "free_planner_both": _final(run.video.get("pipelines", {}).get("free_true_objects")),
+            "train_videos": train.get("train_videos"),
+            "held_out_imagined_mse": held.get("rollout_mse"), "held_out_copy_initial_mse": held.get("copy_initial_mse")}
 
 
 def keyframe_figure(runs: list[Run], path) -> None:
@@ -419,6 +442,9 @@ QUALITATIVE = [("ecsm_copy", "random"), ("ecsm", "random"), ("ecsm_noplan", "ran
 SEEN_UNSEEN = [("ecsm_copy", "unseen"), ("ecsm", "unseen"), ("csm", "unseen"), ("ecsm", "random")]
 
 
+GALLERY_ROWS = ("ground truth", "along the true plan", "along its planner's plan")  # a showcase PNG's rows, top down
+
+
 def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]] | None = None) -> str:
     """A static page: each showcase task with its plan, the ground truth and every run's imagined
     keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
@@ -427,8 +453,10 @@ def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]]
     videos = {v["video_id"]: v for run in distinct for v in run.showcase["videos"]}
     parts = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8"><title>See-PP gallery</title>',
              "<style>body{font-family:sans-serif;margin:2em;max-width:90em}figure{display:inline-block;margin:.5em;"
-             "vertical-align:top;width:22em}img{width:100%;image-rendering:pixelated}figcaption{font-size:.85em}"
-             "ol{margin:.2em 0 .2em 1.2em;padding:0}</style></head><body>",
+             "vertical-align:top;width:27em}.frames{display:flex;gap:.3em}.frames img{width:22em;"
+             "image-rendering:pixelated}.rows{display:flex;flex-direction:column;width:4.7em;font-size:.75em;"
+             "text-align:right}.rows span{flex:1;display:flex;align-items:center;justify-content:flex-end}"
+             "figcaption{font-size:.85em}ol{margin:.2em 0 .2em 1.2em;padding:0}</style></head><body>",
              "<h1>See-PP: imagined test tasks</h1>",
              "<p>Every run imagines the same showcase videos, whatever split it was trained on. Each image: the 5 "
              "keyframes in three rows: the ground truth, the model along the ground-truth plan, the model along "
@@ -455,7 +483,9 @@ def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]]
             caption = "planner's plan: " + ("<ol>" + "".join(f"<li>{html.escape(s)}</li>" for s in plan) + "</ol>"
                                             if plan else "none")
             label = html.escape(_label(run, video_id, trained))
-            parts.append(f'<figure><img src="{image.as_posix()}" alt="{label}">'
+            rows = "".join(f"<span>{name}</span>" for name in GALLERY_ROWS)
+            parts.append(f'<figure><div class="frames"><div class="rows">{rows}</div>'
+                         f'<img src="{image.as_posix()}" alt="{label}"></div>'
                          f"<figcaption><b>{label}</b>, run {html.escape(run.name)}<br>"
                          f"{caption}</figcaption></figure>")
         parts.append("</section>")
