@@ -19,7 +19,7 @@ if [ "$(cat "$VENV/.pyproject.sha256" 2>/dev/null)" != "$stamp" ]; then
     # grep: this machine's pip config names find-links folders that may not exist
     "$VENV/bin/pip" install --quiet --upgrade pip 'setuptools>=77' 2>&1 | grep -v '^WARNING: Location' >&2 || true
     "$VENV/bin/pip" install --quiet -e '.[dev]' 2>&1 | grep -v '^WARNING: Location' >&2 || true
-    "$VENV/bin/python" -c 'import seepp, pybullet, dvc, torchvision, open_clip, sentence_transformers, skimage, lpips, pycvvdp' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
+    "$VENV/bin/python" -c 'import seepp, pybullet, dvc, torchvision, open_clip, sentence_transformers, skimage, lpips, pycvvdp, playwright' 2>/dev/null || { echo "dev.sh: install failed" >&2; exit 1; }
     echo "$stamp" > "$VENV/.pyproject.sha256"
 fi
 # The venv outlives clones: point its editable install at this one (no dependency work). Asked
@@ -32,6 +32,12 @@ export PATH="$VENV/bin:$PATH"
 case "${1:-}" in
     repro) shift; seepp repro "$@" ;;
     test) shift
+        # The browser test drives Debian's chromium (Playwright cannot download its own here).
+        if [ ! -x /usr/bin/chromium ]; then
+            echo "dev.sh: installing Debian's chromium for tests/test_plots_page.py" >&2
+            { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium; } >/dev/null 2>&1 \
+                || echo "dev.sh: could not install chromium (apt-get, as root); the browser test will fail" >&2
+        fi
         pytest -q "$@"
         # The ci pipeline runs in a scratch copy of the working tree (tracked and untracked files, no data,
         # no cache), so the committed results, dvc.lock and params.yaml stay as they are.

@@ -188,22 +188,31 @@ stages:
       - reports/gallery.html:
           cache: false
 
-plots:
+plots:  # `dvc plots show` (offline: .dvc/config's html_template holds vega); templates in .dvc/plots/
   - ocr_blur:
       title: OCR accuracy on test keyframes under Gaussian blur (sigma 0 = clean)
-      template: linear
+      template: lines  # one color per series, one dash per revision
       x: sigma
+      x_label: Gaussian blur sigma (px)
+      y_label: accuracy (%)
       y:
         metrics/ocr_blur.json: [letter, color, both, occupied_both, inventory_f1]
   - train_loss:
       title: Video model per epoch, training videos against held-out ones (pixel MSE)
-      template: linear
+      template: lines_integer_x
       x: epoch
+      x_label: epoch
+      y_label: MSE per pixel (frames in [0, 1])
       y:
         metrics/train_loss.json: [mse, held_out_mse, held_out_rollout_mse, held_out_copy_initial_mse]
   - video_keyframes:
       title: OCR on imagined keyframes against the plan (the paper's Fig. 5)
-      template: linear
+      template: lines_integer_x
       x: keyframe
+      x_label: keyframe (after action k)
+      y_label: accuracy (%)
       y:
         metrics/video_keyframes.json: [letter, color, both]
+  - reports/fig3_qualitative.png  # the report's figures, as images
+  - reports/fig4_seen_unseen.png
+  - reports/fig5_keyframe_accuracy.png

@@ -1,0 +1,107 @@
+"""`dvc plots show` offline, in a real browser: Debian's Chromium driven by Playwright, every request
+off the page refused, so a library loaded from a CDN would leave it blank."""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from .conftest import REPO
+
+CHROMIUM = Path("/usr/bin/chromium")
+
+
+def _metrics(root: Path) -> None:
+    """Plot files of the shapes the stages write, and the report's three figures."""
+    rows = {"metrics/ocr_blur.json": [{"sigma": s, "letter": 99 - s, "color": 100.0, "both": 98 - s,
+                                       "occupied_both": 97 - s, "inventory_f1": 90 - s} for s in (0.0, 0.5, 1.0)],
+            "metrics/train_loss.json": [{"epoch": e, "step": 34 * e, "loss": 0.5 / e, "mse": 0.001 / e, "kl": 0.01,
+                                         "held_out_mse": 0.002 / e, "held_out_rollout_mse": 0.004,
+                                         "held_out_copy_initial_mse": 0.006} for e in (1, 2, 3)],
+            "metrics/video_keyframes.json": [{"keyframe": k, "letter": 90.0, "color": 95.0, "both": 88.0}
+                                             for k in (1, 2, 3, 4)]}
+    for name, value in rows.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(json.dumps(value))
+    (root / "reports").mkdir()
+    for name in ("fig3_qualitative.png", "fig4_seen_unseen.png", "fig5_keyframe_accuracy.png"):
+        Image.fromarray(np.full((40, 60, 3), 200, dtype=np.uint8)).save(root / "reports" / name)
+
+
+@pytest.mark.slow
+def test_dvc_plots_show_renders_offline_with_titled_axes_and_a_color_per_series(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    root = tmp_path / "repo"
+    root.mkdir()
+    shutil.copy(REPO / "dvc.yaml", root)
+    shutil.copytree(REPO / ".dvc", root / ".dvc", ignore=shutil.ignore_patterns("cache", "tmp", "config.local"))
+    _metrics(root)
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    shown = subprocess.run(["dvc", "plots", "show", "-o", "out"], cwd=root, capture_output=True, text=True,
+                           timeout=120)
+    assert shown.returncode == 0, shown.stderr
+    page_file = root / "out" / "index.html"
+    html = page_file.read_text()
+    assert "cdn.jsdelivr" not in html and "<script src=" not in html  # nothing fetched when it is opened
+    for label in ("Gaussian blur sigma (px)", "accuracy (%)", "epoch", "MSE per pixel (frames in [0, 1])",
+                  "keyframe (after action k)"):
+        assert f'"title": "{label}"' in html
+
+    requests, errors = [], []
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
+        page = browser.new_page()
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.route("**/*", lambda route: (requests.append(route.request.url), route.abort())
+                   if not route.request.url.startswith("file://") else route.continue_())
+        page.goto(page_file.as_uri())
+        page.wait_for_function("document.querySelectorAll('.vega-embed canvas, .vega-embed svg').length >= 3",
+                               timeout=30_000)
+        # each series drawn in a color of its own: pixels of vega's first category colors, per chart
+        colors = page.evaluate("""() => {
+            const palette = [[76, 120, 168], [245, 133, 24], [228, 87, 86], [114, 183, 178], [84, 162, 75]];
+            const found = {};
+            for (const id of ['ocr_blur', 'train_loss', 'video_keyframes']) {
+                const canvas = document.querySelector('#' + id + ' canvas');
+                const data = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+                found[id] = palette.map(([r, g, b]) => {
+                    let n = 0;
+                    for (let i = 0; i < data.length; i += 4)
+                        if (data[i] === r && data[i + 1] === g && data[i + 2] === b) n++;
+                    return n;
+                });
+            }
+            return found;
+        }""")
+        images = page.evaluate("() => Array.from(document.images).map(i => i.naturalWidth)")
+        browser.close()
+    assert not errors and not requests, (errors, requests)
+    drawn = {chart: sum(n > 20 for n in counts) for chart, counts in colors.items()}
+    assert drawn == {"ocr_blur": 5, "train_loss": 4, "video_keyframes": 3}, colors
+    assert images == [60, 60, 60]  # the three figures, as images, loaded from beside the page
+
+
+def test_the_page_holds_the_libraries_the_lock_file_pins(tmp_path):
+    """offline.html is written from node_modules by seepp.report.plots_page: its versions are package-lock.json's."""
+    import re
+
+    from seepp.report.plots_page import LIBRARIES, PAGE, page
+
+    lock = json.loads((REPO / ".dvc" / "plots" / "package-lock.json").read_text())["packages"]
+    written = dict(re.findall(r"<!-- ([a-z-]+) ([0-9.]+), build/", (REPO / PAGE).read_text()))
+    assert written == {name: lock[f"node_modules/{name}"]["version"] for name, _ in LIBRARIES}
+    for name, path in LIBRARIES:  # a stand-in node_modules: each library inlined, in order
+        (tmp_path / name / path).parent.mkdir(parents=True)
+        (tmp_path / name / "package.json").write_text(json.dumps({"version": "1.0.0"}))
+        (tmp_path / name / path).write_text(f"window.{name.replace('-', '_')} = 1;")
+    text = page(tmp_path)
+    assert text.index("window.vega =") < text.index("window.vega_lite") < text.index("window.vega_embed")
+    assert "{plot_divs}" in text and "{scripts}" not in text
+    (tmp_path / "vega-embed" / LIBRARIES[2][1]).write_text("x = '</script>';")
+    with pytest.raises(ValueError, match="inline"):
+        page(tmp_path)
