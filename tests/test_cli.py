@@ -90,6 +90,15 @@ def test_render_manifest_show_end_to_end(tmp_path, tiny_params):
     assert gif.n_frames == 1 + 4 * 2
 
     assert_one_clean_line(seepp("show", "v99999", "--manifests", str(manifests)), "no video 'v99999'")
+    # one keyframe exported as stored, the frame `seepp read` and `plan --image` take
+    initial = tmp_path / "initial.png"
+    result = seepp("show", "v00002", "--manifests", str(manifests), "--keyframe", "0", "--out", str(initial))
+    assert result.returncode == 0, result.stderr
+    from seepp.data.manifest import read_frames
+
+    [stored] = [r["image_png"] for r in read_frames(manifests, "v00002").to_pylist() if r["keyframe_index"] == 0]
+    assert initial.read_bytes() == stored
+    assert_one_clean_line(seepp("show", "v00002", "--manifests", str(manifests), "--keyframe", "5"), "--keyframe")
 
 
 def test_unknown_profile(tmp_path):

@@ -40,17 +40,32 @@ def manifest(params: Path = ParamsOption, raw: Path = typer.Option(RAW_DIR, help
 @app.command()
 def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG (default VIDEO_ID.png)"),
          gif: Path = typer.Option(None, help="GIF of all frames (default: --out with .gif)"),
+         keyframe: int = typer.Option(None, help="instead, write keyframe K (0: the initial frame) alone, as stored, "
+                                      "to --out: what `seepp read` and `seepp plan --image` take"),
          manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
          tile: int = typer.Option(192, help="pixels per frame in the outputs")):
-    """Keyframes of one video side by side with its plan, and a GIF of its frames."""
+    """Keyframes of one video side by side with its plan, and a GIF of its frames (or one keyframe's PNG)."""
+    from seepp.core.grammar import N_KEYFRAMES
+
     at_least(tile, 16, "--tile", 1024)
-    out = writable_file(out or Path(f"{video_id}.png"), "--out", ".png")
-    gif = writable_file(gif or out.with_suffix(".gif"), "--gif", ".gif")
+    if keyframe is not None:
+        at_least(keyframe, 0, "--keyframe", N_KEYFRAMES - 1)
+    default = Path(f"{video_id}.png" if keyframe is None else f"{video_id}_keyframe{keyframe}.png")
+    out = writable_file(out or default, "--out", ".png")
+    if keyframe is None:
+        gif = writable_file(gif or out.with_suffix(".gif"), "--gif", ".gif")
+    from seepp.core.files import atomic_path
     from seepp.data.manifest import read_frames
     from seepp.data.viz import frames_gif, keyframe_strip
 
     video = video_row(video_id, found(manifests, "--manifests"))
     frames = read_frames(manifests, video_id)
+    if keyframe is not None:
+        [png] = [row["image_png"] for row in frames.to_pylist() if row["keyframe_index"] == keyframe]
+        with atomic_path(out) as tmp:
+            tmp.write_bytes(png)
+        typer.echo(f"{out} (keyframe {keyframe} of {video_id}: {video['task']})")
+        return
     keyframe_strip(video, frames, tile).save(out)
     frames_gif(frames, gif, tile)
     typer.echo(f"{out} ({video['task']}), {gif} ({frames.num_rows} frames)")
