@@ -186,6 +186,7 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     """SIGKILL a 2-worker render once a shard is on disk: its workers die with it; a render started
     beside it fails at once without touching its files; the re-run's dataset equals an uninterrupted one."""
     import os
+    import random
     import signal
     import subprocess
     import sys
@@ -200,6 +201,8 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
         time.sleep(0.2)
     assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
+    delay = random.uniform(0, 1.0)  # a random point after the first shard: mid-episode, mid-shard or mid-write
+    time.sleep(delay)
     with pytest.raises(SeeppError, match="another render is writing"):
         render_dataset(dataset["params"], out, workers=1, show_progress=False)
     workers = _children(process.pid)
@@ -213,5 +216,5 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
     index = render_dataset(dataset["params"], out, workers=2, show_progress=False)
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
-    assert index == dataset[2]["index"]
+    assert index == dataset[2]["index"], f"killed {delay:.2f} s after the first shard"
     assert sorted(os.listdir(out)) == sorted(os.listdir(dataset[2]["raw"]))

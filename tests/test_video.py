@@ -1,6 +1,7 @@
 """The video models on the ci dataset's real frames: overfitting, imagining, conditioning, resuming, DDP."""
 
 import os
+import random
 import subprocess
 import sys
 from dataclasses import replace
@@ -271,8 +272,17 @@ def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
 
 
 @pytest.mark.slow
+def _readable(path) -> bool:
+    try:
+        torch.load(path, weights_only=True)
+    except Exception:  # noqa: BLE001 - any failure to read is the finding
+        return False
+    return True
+
+
 def test_a_killed_training_process_resumes_where_its_checkpoint_left_off(ci_dataset, tmp_path):
-    """SIGKILL a real training process once it has checkpointed; run it again to the end."""
+    """SIGKILL a real training process at a random point once it has checkpointed (checkpoints are
+    written whole, then renamed, so any point leaves a readable one); run it again to the end."""
     import signal
     import time
 
@@ -284,15 +294,19 @@ def test_a_killed_training_process_resumes_where_its_checkpoint_left_off(ci_data
     deadline = time.monotonic() + 300
     while not list((tmp_path / "out" / "resume").glob("*/last.pt")) and time.monotonic() < deadline:
         time.sleep(0.2)
+    delay = random.uniform(0, 1.5)  # a random point after the first checkpoint: mid-step, or mid-save
+    time.sleep(delay)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    (checkpoint,) = (tmp_path / "out" / "resume").glob("*/last.pt")
+    (checkpoint,) = (tmp_path / "out" / "resume").glob("*/last.*")  # last.pt, or none if cut mid-save
+    if checkpoint.name != "last.pt" or not _readable(checkpoint):
+        pytest.fail(f"killed {delay:.2f} s after the first checkpoint, it left {checkpoint.name} unreadable")
     step = torch.load(checkpoint, weights_only=True)["step"]
     assert step > 0 and not (tmp_path / "out" / "video.pt").exists()
     again = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600, check=True)
     state = torch.load(tmp_path / "out" / "video.pt", weights_only=True)
     assert state["steps"] > state["resumed_from"] >= step  # it went on from a checkpoint, not from scratch
-    assert f"resuming from step {state['resumed_from']} " in again.stdout
+    assert f"resuming from step {state['resumed_from']} " in again.stdout, f"killed {delay:.2f} s after a checkpoint"
     assert [h[0] for h in state["history"]] == list(range(1, state["steps"] + 1))  # no step lost or repeated
 
 
