@@ -53,6 +53,15 @@ def test_a_damaged_video_model_is_named(tiny_video_model, tmp_path, how):
     assert "dvc repro train" in str(error.value) and "\n" not in str(error.value)
 
 
+def test_a_saved_checkpoint_is_the_same_bytes_each_time(tmp_path):
+    """Written through a temp file and renamed, yet byte-identical: DVC sees an unchanged model as unchanged."""
+    from seepp.ocr.model import OcrNet, save
+
+    torch.manual_seed(0)
+    net = OcrNet(locator_width=8, glyph_width=8, hidden=16)
+    assert save(net, tmp_path / "a", {}).read_bytes() == save(net, tmp_path / "b", {}).read_bytes()
+
+
 @pytest.mark.parametrize("how", ["empty", "truncated", "random", "other keys", "other shapes"])
 def test_a_damaged_ocr_is_named(tmp_path, how):
     from seepp.ocr.model import CHECKPOINT, OcrNet, OcrReader, save

@@ -198,6 +198,7 @@ def test_scoring_held_out_videos_leaves_the_training_unchanged(ci_video, tmp_pat
     scored = train_video(params, data, conditioner, tmp_path / "b", show_progress=False, resume_dir=tmp_path / "r",
                          held_out=ci_video["test_data"])
     assert plain["history"] == scored["history"]  # its own generators: the training's noise is untouched
+    assert (tmp_path / "a" / "video.pt").read_bytes() == (tmp_path / "b" / "video.pt").read_bytes()
 
 
 def test_held_out_videos_are_drawn_from_the_seed_and_never_trained_on(ci_video):

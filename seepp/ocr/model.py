@@ -155,8 +155,10 @@ def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
 def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:
     model_dir.mkdir(parents=True, exist_ok=True)
     path = model_dir / CHECKPOINT
-    with atomic_path(path) as tmp:  # killed mid-write, the old file (or none) stays, never half of one
-        torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, tmp)
+    # killed mid-write, the old file (or none) stays, never half of one; through a file object, since given a
+    # path torch names the archive inside after the (temp) file and the bytes would differ run to run
+    with atomic_path(path) as tmp, open(tmp, "wb") as file:
+        torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, file)
     return path
 
 

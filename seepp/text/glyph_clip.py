@@ -186,8 +186,9 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
             if run is not None:
                 run.log_step(step, loss=losses[-1], lr=schedule.get_last_lr()[0])
             advance()
-    with atomic_path(out_dir / GLYPH_CLIP_FILE) as tmp:
-        torch.save(model.cpu().state_dict(), tmp)
+    # a file object: given a path, torch names the archive inside after the (temp) file: bytes differing per run
+    with atomic_path(out_dir / GLYPH_CLIP_FILE) as tmp, open(tmp, "wb") as file:
+        torch.save(model.cpu().state_dict(), file)
     tail = max(1, params.steps // 10)
     return {"steps": params.steps, "batch_size": params.batch_size,
             "distinct_images": params.pool_size + params.steps * params.refresh,

@@ -163,8 +163,10 @@ def _mse(a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 def _save_atomic(state: dict, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(state, tmp)
+    # Through a file object: given a path, torch names the archive inside after the (temp) file, so the
+    # bytes would differ run to run.
+    with atomic_path(path) as tmp, open(tmp, "wb") as file:
+        torch.save(state, file)
 
 
 def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
