@@ -209,7 +209,7 @@ def test_plan_from_an_image_uses_the_ocr_inventory(tiny_ocr, tmp_path):
     result = _seepp("plan", "Spell the word ZZZZ", "--image", png, "--ocr", tiny_ocr["dir"])
     assert result.returncode == 2 and "as the OCR reads it" in result.stderr and "lacks Z" in result.stderr
     both = _seepp("plan", "Spell the word MATE", "--image", png, "--scene", video["video_id"])
-    assert both.returncode == 2 and "not both" in both.stderr
+    assert both.returncode == 2 and "not several" in both.stderr
 
 
 @pytest.mark.slow
