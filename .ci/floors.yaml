@@ -36,6 +36,8 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 97.69 (95 % Wilson 96.45-98.50 over 864 slots); chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy: 96.99 (95 % Wilson 95.63-97.94 over 864 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.862
+  metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
+    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.001137 against copying's 0.006626
