@@ -2,6 +2,7 @@
 
 import copy
 import json
+import shutil
 import subprocess
 import sys
 
@@ -149,3 +150,21 @@ def test_help_and_version_like_any_command_line_tool():
     assert seepp("bench", "-h").returncode == 0
     version = seepp("--version")
     assert version.returncode == 0 and version.stdout.strip() == f"seepp {seepp_package.__version__}"
+
+
+def test_commands_say_when_the_workspace_models_are_ci_sized(tmp_path, default_params):
+    """params.yaml holding the ci profile (as `seepp repro --profile ci` leaves it) gets a note; the defaults don't."""
+    import yaml
+
+    from seepp.experiments.profiles import applied, overrides, profile_of
+
+    ci = applied(default_params, overrides("ci"))
+    assert profile_of(ci) == "ci" and profile_of(default_params) is None
+    assert profile_of(applied(default_params, overrides("paper"))) == "paper"
+    (tmp_path / "dvc.yaml").write_text("stages: {}\n")
+    shutil.copytree(REPO / "profiles", tmp_path / "profiles")  # a workspace has them beside params.yaml
+    for params, noted in ((ci, True), (default_params, False)):
+        (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+        result = seepp("plan", "mate", "--seed", "1", cwd=tmp_path)
+        assert result.returncode == 2 and "dvc repro planner_train" in result.stderr  # no model here
+        assert ("note: params.yaml is the ci profile's" in result.stderr) == noted

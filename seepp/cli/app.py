@@ -94,3 +94,23 @@ def found(path: Path, option: str) -> Path:
         raise SeeppError(f"{path} is relative to the See-PP repository, and {Path.cwd()} is not one (no dvc.yaml): "
                          f"run seepp there, or give {option}")
     return path
+
+
+def note_small_models() -> None:
+    """One line on stderr when this workspace's params (so its models) are the ci profile's: seconds of
+    training on 24 videos, so poor plans and imagined frames are expected, not a bug."""
+    import sys
+
+    import yaml
+
+    from seepp.experiments.profiles import profile_of
+
+    if not PARAMS_FILE.is_file():
+        return
+    try:
+        params = yaml.safe_load(PARAMS_FILE.read_text()) or {}
+    except yaml.YAMLError:
+        return  # the command itself reports a broken params file where it reads one
+    if isinstance(params, dict) and profile_of(params) == "ci":
+        print("note: params.yaml is the ci profile's, so the models here are ci-sized (seconds of training on "
+              "24 videos): `dvc repro` trains the default ones", file=sys.stderr)

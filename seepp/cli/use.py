@@ -13,7 +13,17 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.cli.app import ParamsOption, app, at_least, found, task_of, video_row, writable_file, writable_folder
+from seepp.cli.app import (
+    ParamsOption,
+    app,
+    at_least,
+    found,
+    note_small_models,
+    task_of,
+    video_row,
+    writable_file,
+    writable_folder,
+)
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
@@ -62,6 +72,7 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
                if objects is not None and word.count(ch) > sum(o.letter == ch for o in objects)]
     if missing:
         raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
+    note_small_models()
     planner = Planner(model)
     if planner.scene_aware and objects is None:
         raise SeeppError("this planner is scene-aware: give it the scene, --scene VIDEO_ID (a dataset video's), "
@@ -115,6 +126,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     from seepp.video.imagine import VideoPredictor
     from seepp.video.imagine import imagine as imagine_frames
 
+    note_small_models()
     predictor = VideoPredictor(found(model, "--model"))
     truth = None
     if scene is not None:
@@ -213,6 +225,7 @@ def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL 
     from seepp.core.grammar import SLOTS
 
     _require_file(image, "the image")
+    note_small_models()
     reading = _read_frame(image, found(model, "--model"))
     if as_json:
         typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))

@@ -44,3 +44,14 @@ def set_arguments(name: str) -> list[str]:
         text = value if isinstance(value, str) else json.dumps(value)
         arguments += ["-S", f"{key}={text}"]
     return arguments
+
+
+def profile_of(params: dict) -> str | None:
+    """The profile whose every override `params` holds (the first, by name), or None: which one a
+    workspace's params.yaml, and so its models, came from."""
+    flat = flatten(params)
+    for name in available():
+        changes = flatten(overrides(name))
+        if changes and all(flat.get(key) == value for key, value in changes.items()):
+            return name
+    return None
