@@ -23,6 +23,8 @@ stages:
       - seed
       - data
     outs:
+      - metrics/data.about.json:  # the words beside the numbers (seepp.core.files.write_metrics)
+          cache: false
       - data/manifests
     metrics:
       - metrics/data.json:
@@ -41,6 +43,8 @@ stages:
       - split
       - planner
     outs:
+      - metrics/planner_train.about.json:
+          cache: false
       - models/planner
     metrics:
       - metrics/planner_train.json:
@@ -61,6 +65,9 @@ stages:
       - seed
       - split
       - planner
+    outs:
+      - metrics/planner.about.json:
+          cache: false
     metrics:
       - metrics/planner.json:
           cache: false
@@ -78,6 +85,8 @@ stages:
       - seed
       - ocr
     outs:
+      - metrics/ocr.about.json:
+          cache: false
       - models/ocr
       - metrics/ocr_blur.json:
           cache: false
@@ -98,6 +107,8 @@ stages:
       - seed
       - text_encoder
     outs:
+      - metrics/text_encoder.about.json:
+          cache: false
       - models/text_encoder
     metrics:
       - metrics/text_encoder.json:
@@ -121,6 +132,8 @@ stages:
       - model
       - video
     outs:
+      - metrics/train.about.json:
+          cache: false
       - models/video
       - metrics/train_loss.json:
           cache: false
@@ -152,6 +165,8 @@ stages:
       - model
       - evaluate
     outs:
+      - metrics/video.about.json:
+          cache: false
       - metrics/video_keyframes.json:
           cache: false
       - reports/showcase:

@@ -3,10 +3,12 @@ data:
   n_videos: 24
   n_words: 20
 render:
+  dense: true  # CI keeps the arm's path and the dense models tested
   image_size: 64
   frames_per_action: 3
   videos_per_shard: 6
 planner:
+  augment_orders: true  # 22 scenes: every order is cheap, and the 3 epochs need it to write the grammar
   n_layer: 2
   n_embd: 64
   epochs: 3

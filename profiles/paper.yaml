@@ -4,6 +4,7 @@ data:
   n_videos: 5154
   n_words: 3368
 render:
+  dense: true  # the paper's videos: every frame of the arm's path
   image_size: 128
   frames_per_action: 8
   videos_per_shard: 50

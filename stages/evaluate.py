@@ -10,14 +10,14 @@ import tempfile
 from pathlib import Path
 
 from seepp.core.errors import SeeppError, run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import EvaluateParams, load_params
 from seepp.core.paths import KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR, VIDEO_METRICS
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import split_name, train_test
-from seepp.data.viz import side_by_side_gif
+from seepp.data.viz import side_by_side_gif, step_captions
 from seepp.evaluation.image_metrics import Lpips
 from seepp.evaluation.showcase import showcase_videos, write_showcase
 from seepp.evaluation.video import evaluate_model
@@ -39,21 +39,24 @@ def main():
     _, test = train_test(videos, split)
     planner = Planner(PLANNER_DIR) if predictor.needs_plan else None
     lpips = Lpips.load()
+    reader = OcrReader(OCR_DIR)
     with tracked_run("evaluate", {"seed": params["seed"], "split": split, "model": predictor.kind,
                                   "evaluate": params["evaluate"]}) as run:
         frames = read_frames(MANIFEST_DIR)
         with progress_bar(f"evaluate {predictor.kind}", total=len(test)) as advance:
-            metrics, curve, samples = evaluate_model(predictor, OcrReader(OCR_DIR), planner, test, frames,
+            metrics, curve, samples = evaluate_model(predictor, reader, planner, test, frames,
                                                      n_samples, params["seed"], lpips, advance)
-        write_showcase(predictor, planner, showcase_videos(videos, per_split), frames, params["seed"], SHOWCASE_DIR)
+        write_showcase(predictor, planner, reader, showcase_videos(videos, per_split), frames, params["seed"],
+                       SHOWCASE_DIR)
         metrics = {"model": predictor.kind, "split": split, **metrics}
         run.log_metrics(metrics)
         with tempfile.TemporaryDirectory() as tmp:
             for sample in samples:
                 path = Path(tmp) / f"{sample['video_id']}.gif"
-                side_by_side_gif([sample["truth"], sample["imagined"]], ["truth", predictor.kind], path)
+                side_by_side_gif([sample["truth"], sample["imagined"]], ["truth", predictor.kind], path,
+                                 captions=step_captions(sample["task"], sample["true_plan"], len(sample["truth"])))
                 run.client.log_artifact(run.run_id, str(path), "samples")
-    write_json(VIDEO_METRICS, metrics)
+    write_metrics(VIDEO_METRICS, metrics, first=("ocr_vs_plan", "final_frame_letter", "image_vs_truth", "pipelines"))
     write_json(KEYFRAME_PLOT, curve)
     image = metrics["image_vs_truth"]["mean_over_samples"]
     print(f"evaluate: {predictor.kind} on the {split} split, SSIM {image['ssim']}, PSNR {image['psnr']}, "

@@ -1,7 +1,7 @@
 """DVC stage `manifest`: data/raw -> data/manifests/{videos,frames}.parquet, metrics/data.json."""
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_metrics
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
 from seepp.data.manifest import build_manifest
@@ -9,7 +9,7 @@ from seepp.data.manifest import build_manifest
 
 def main():
     metrics = build_manifest(load_params(), RAW_DIR, MANIFEST_DIR)
-    write_json(DATA_METRICS, metrics)
+    write_metrics(DATA_METRICS, metrics, first=("videos", "words", "splits"))
     print(f"manifests: {metrics['videos']} videos, {metrics['frames']} frames, {metrics['words']} words")
 
 

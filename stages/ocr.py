@@ -6,7 +6,7 @@ hides from the video models. Scored on the random split's test keyframes.
 """
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import OcrParams, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
 from seepp.core.tracking import tracked_run
@@ -31,7 +31,7 @@ def main():
                    **metrics, "training": training}
         run.log_model(OCR_DIR)
         run.log_metrics(metrics)
-    write_json(OCR_METRICS, metrics)
+    write_metrics(OCR_METRICS, metrics, first=("clean",))
     write_json(OCR_BLUR_PLOT, blur_curve)
     board = metrics["clean"]["board"]
     occupied = board["occupied_slots"]  # the headline: empty slots (half of them) are read right far more easily

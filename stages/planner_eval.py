@@ -6,7 +6,7 @@ the simulated world changes).
 """
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_metrics
 from seepp.core.params import PlannerParams, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_METRICS
 from seepp.core.tracking import tracked_run
@@ -25,7 +25,7 @@ def main():
         metrics |= {"split": split, "base_model": planner_params.base_model or "none: trained from scratch",
                     "scene_aware": planner_params.scene_aware}
         run.log_metrics(metrics)
-    write_json(PLANNER_METRICS, metrics)
+    write_metrics(PLANNER_METRICS, metrics, first=("free", "constrained"))
     free, constrained = metrics["free"]["test_words"], metrics["constrained"]["test_words"]
     print(f"planner_eval: task success on {free['words']} test words: {free['task_success']}% free, "
           f"{constrained['task_success']}% constrained")

@@ -5,13 +5,13 @@ the simulator, so moving the camera or the arm re-runs `planner_eval`, not this.
 """
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_metrics
 from seepp.core.params import PlannerParams, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_videos
 from seepp.data.splits import split_name, train_test
-from seepp.planner.train import train_planner
+from seepp.planner.train import log_mlflow_model, train_planner
 
 
 def main():
@@ -21,8 +21,9 @@ def main():
     with tracked_run("planner_train", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
         training = train_planner(train, planner_params, PLANNER_DIR, run)
         run.log_model(PLANNER_DIR)
+        log_mlflow_model(run, PLANNER_DIR)
         run.log_metrics(training)
-    write_json(PLANNER_TRAIN_METRICS, {"split": split, **training})
+    write_metrics(PLANNER_TRAIN_METRICS, {"split": split, **training}, first=("final_loss",))
     print(f"planner_train: {training['steps']} steps on {training['examples']} plans, "
           f"final loss {training['final_loss']:.4f}")
 

@@ -8,7 +8,7 @@ only, nothing to train here. In every case models/text_encoder/encoder.json says
 """
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import TextEncoderParams, load_params
 from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
 from seepp.core.tracking import tracked_run
@@ -58,7 +58,7 @@ def main():
         run.log_metrics(metrics)
         write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
         run.log_model(TEXT_ENCODER_DIR)
-    write_json(TEXT_ENCODER_METRICS, metrics)
+    write_metrics(TEXT_ENCODER_METRICS, metrics, first=("zero_shot",))
     if isinstance(metrics["zero_shot"], dict):
         shot = metrics["zero_shot"]
         print(f"text_encoder: glyph CLIP zero-shot letter and color, held-out glyphs upright "

@@ -10,7 +10,7 @@ import os
 from contextlib import nullcontext
 
 from seepp.core.errors import run_or_exit
-from seepp.core.files import write_json
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import VideoParams, load_params
 from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
 from seepp.core.registry import MODELS
@@ -44,7 +44,7 @@ def main():
         metrics = {"split": split, **metrics, "encoder": (spec or {}).get("identity", MODELS[video.model][0])}
         run.log_metrics(metrics)
         run.log_model(VIDEO_DIR)
-    write_json(TRAIN_METRICS, metrics)
+    write_metrics(TRAIN_METRICS, metrics, first=("held_out", "final_loss", "final_mse"))
     write_json(TRAIN_LOSS_PLOT, loss_curve(history, held_history, metrics["steps"] // metrics["epochs"]))
     print(f"train: {video.model} on the {split} split, {metrics['steps']} steps, final mse {metrics['final_mse']}, "
           f"{metrics['frames_per_second']} frames/s")

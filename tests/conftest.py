@@ -10,6 +10,21 @@ from seepp.sim.world import World
 REPO = Path(__file__).resolve().parent.parent
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _tracking_store(tmp_path_factory):
+    """Every test's MLflow runs (and their artifacts, kept beside the store) go to a temporary
+    store, never the repository's mlflow.db and mlruns/; a test may point at its own."""
+    import os
+
+    saved = os.environ.get("SEEPP_MLFLOW_URI")
+    os.environ["SEEPP_MLFLOW_URI"] = f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
+    yield
+    if saved is None:
+        os.environ.pop("SEEPP_MLFLOW_URI")
+    else:
+        os.environ["SEEPP_MLFLOW_URI"] = saved
+
+
 @pytest.fixture(scope="session")
 def default_params() -> dict:
     return yaml.safe_load((REPO / "params.yaml").read_text())

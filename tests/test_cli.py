@@ -106,14 +106,17 @@ def test_unknown_profile(tmp_path):
     assert_one_clean_line(seepp("repro", "--profile", "nope"), "no profile 'nope'", "ci")
 
 
-def test_bench_render_reports_both_modes(tmp_path, tiny_params):
-    result = seepp("bench", "render", "--params", str(write_params(tmp_path, tiny_params)), "--videos", "1",
-                   "--json")
+def test_bench_render_reports_both_modes_beside_the_renderers_limit_and_the_stage(tmp_path, tiny_params):
+    result = seepp("bench", "render", "--params", str(write_params(tmp_path, tiny_params)), "--videos", "2",
+                   "--workers", "2", "--json")
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
-    assert [r["mode"] for r in rows] == ["keyframe", "dense"]
-    assert rows[0]["frames"] == 5 and rows[1]["frames"] == 1 + 4 * 2
+    assert [r["mode"] for r in rows] == ["keyframe", "dense", "stage, 2 workers"]
+    assert [r["frames"] for r in rows] == [2 * 5, 2 * (1 + 4 * 2), 2 * 5]
     assert all(r["frames_per_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)
+    for row in rows[:2]:  # rendering alone is faster than rendering and all the rest
+        assert row["limit_videos_per_s"] > row["videos_per_s"] and 0 < row["of_limit_percent"] < 100
+    assert rows[2]["limit_videos_per_s"] is None
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -133,6 +136,8 @@ def test_bench_render_reports_both_modes(tmp_path, tiny_params):
     (["show", "v00001", "--out", "/proc/seepp/x.png"], "--out: cannot write into"),
     (["show", "v00001", "--tile", "0"], "--tile"),
     (["render", "--workers", "-1"], "--workers must be at least 0"),
+    (["spell", "Spell the word QUIZ", "--seed", "1", "--k", "99"], "--k must be from 1 to 64"),
+    (["spell", "Spell the word QUIZ"], "give one of --seed N"),
 ])
 def test_bad_arguments_are_answered_before_torch_or_pybullet_load(tmp_path, args, fragment):
     """-X importtime lists every module the command imported: a wrong task or path must not wait for torch."""

@@ -15,12 +15,12 @@ from seepp.data.schemas import INDEX_FILE
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory, default_params):
-    """The same tiny dataset rendered with 1 and with 2 workers."""
+    """The same tiny dense dataset (the arm's path) rendered with 1 and with 2 workers."""
     import copy
 
     params = copy.deepcopy(default_params)
     params["data"].update(n_videos=8, n_words=7)
-    params["render"].update(image_size=64, frames_per_action=2, videos_per_shard=3)
+    params["render"].update(image_size=64, frames_per_action=2, videos_per_shard=3, dense=True)
     root = tmp_path_factory.mktemp("dataset")
     out = {}
     for workers in (1, 2):
@@ -136,8 +136,9 @@ def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
     assert len(words) == 5 and all(len(set(w)) == 4 for w in words)
 
 
-def test_paper_profile_has_the_papers_split_sizes(default_params):
-    """The paper profile's word draw and splits, without rendering: DESIGN.md's numbers."""
+@pytest.mark.parametrize("profile", ["default", "paper"])
+def test_the_default_and_paper_profiles_have_the_papers_split_sizes(default_params, profile):
+    """The word draw and the splits, without rendering: the paper's sizes exactly (DESIGN.md)."""
     import copy
 
     import yaml
@@ -148,15 +149,29 @@ def test_paper_profile_has_the_papers_split_sizes(default_params):
     from tests.conftest import REPO
 
     params = copy.deepcopy(default_params)
-    params["data"].update(yaml.safe_load((REPO / "profiles" / "paper.yaml").read_text())["data"])
+    if profile == "paper":
+        params["data"].update(yaml.safe_load((REPO / "profiles" / "paper.yaml").read_text())["data"])
     data = DataParams.from_params(params)
     words = [job.word for job in plan_videos(data)]
-    split_random, split_unseen = assign_splits(words, data)
     assert len(words) == 5154 and len(set(words)) == 3368
-    assert split_random.count("test") == 466
-    unseen_test_words = {w for w, side in zip(words, split_unseen) if side == "test"}
-    unseen_train_words = {w for w, side in zip(words, split_unseen) if side == "train"}
-    assert (len(unseen_train_words), len(unseen_test_words)) == (2987, 381)
+    sizes = {}
+    for name, sides in zip(("random", "unseen"), assign_splits(words, data)):
+        for side in ("train", "test"):
+            sizes[name, side] = (sides.count(side), len({w for w, s in zip(words, sides) if s == side}))
+    assert sizes == {("random", "train"): (4688, 3178), ("random", "test"): (466, 442),
+                     ("unseen", "train"): (4655, 2987), ("unseen", "test"): (499, 381)}
+
+
+def test_a_keyframe_only_render_stores_the_five_keyframes(tiny_params, tmp_path):
+    """render.dense false (the default): each video is its 5 keyframes, the last spelling the word."""
+    assert tiny_params["render"]["dense"] is False
+    render_dataset(tiny_params, tmp_path / "raw", workers=1, show_progress=False)
+    metrics = build_manifest(tiny_params, tmp_path / "raw", tmp_path / "manifests")
+    frames = pq.read_table(tmp_path / "manifests" / FRAMES_FILE).to_pylist()
+    assert metrics["frames"] == metrics["keyframes"] == 5 * tiny_params["data"]["n_videos"] == len(frames)
+    assert [f["keyframe_index"] for f in frames[:5]] == [0, 1, 2, 3, 4]
+    assert [f["action_index"] for f in frames[:5]] == [None, 0, 1, 2, 3]
+    assert all(slot["letter"] for slot in frames[4]["board"])
 
 
 def _children(pid: int) -> list[int]:
@@ -218,3 +233,27 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
     assert index == dataset[2]["index"], f"killed {delay:.2f} s after the first shard"
     assert sorted(os.listdir(out)) == sorted(os.listdir(dataset[2]["raw"]))
+
+
+def test_gif_frames_are_captioned_with_the_instruction_under_way(dataset, tmp_path):
+    """`seepp show`'s GIF: every frame the same size, over its caption: the task on frame 0, then
+    the action under way, so frames of one action share a caption and the next action's differs."""
+    import numpy as np
+    from PIL import Image, ImageSequence
+
+    from seepp.data.manifest import read_frames
+    from seepp.data.viz import frames_gif
+
+    manifests = dataset[1]["manifests"]
+    video = pq.read_table(manifests / VIDEOS_FILE).to_pylist()[0]
+    frames = read_frames(manifests, video["video_id"])
+    frames_gif(frames, tmp_path / "v.gif", tile=96, task=video["task"])
+    images = [np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(Image.open(tmp_path / "v.gif"))]
+    assert len(images) == frames.num_rows and {i.shape for i in images} == {images[0].shape}
+    assert images[0].shape[0] > 96 + 20  # room for two caption lines
+    captions = [image[96:] for image in images]
+    actions = frames["action"].to_pylist()
+    for a, b, action_a, action_b in zip(captions, captions[1:], actions, actions[1:]):
+        text_differs = ((a < 128).all(-1) != (b < 128).all(-1)).any()  # dark pixels: the text (each frame has its palette)
+        assert text_differs == (action_a != action_b)
+    assert (captions[0] < 128).any()  # text drawn

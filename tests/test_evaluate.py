@@ -241,7 +241,7 @@ def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeyp
     assert samples[0]["imagined"].shape == (4 * steps + 1, 64, 64, 3)
 
 
-def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
+def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tiny_ocr, tmp_path):
     from seepp.evaluation.showcase import showcase_videos, split_rows, write_showcase
     from seepp.video.imagine import imagine
 
@@ -249,7 +249,8 @@ def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
     showcase = showcase_videos(videos, 1)
     assert [split for split, _ in showcase] == ["random", "unseen"]
     assert showcase[0][1] == min(tiny_csm["test"], key=lambda v: v["video_id"])
-    write_showcase(tiny_csm["predictor"], TruthPlanner(videos), showcase, tiny_csm["frames"], 7, tmp_path)
+    write_showcase(tiny_csm["predictor"], TruthPlanner(videos), tiny_ocr["reader"], showcase, tiny_csm["frames"], 7,
+                   tmp_path)
     index = json.loads((tmp_path / "showcase.json").read_text())
     assert [v["video_id"] for v in index["videos"]] == [v["video_id"] for _, v in showcase]
     video = showcase[0][1]
@@ -259,3 +260,8 @@ def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tmp_path):
     assert (rows["truth"] == truth).all()  # PNG is lossless
     imagined = imagine(tiny_csm["predictor"], truth[0], video["task"], [parse_action(t) for t in video["plan"]], 1, 7)
     assert (rows["truth_plan"] == imagined[0]).all() and (rows["planner_plan"] == imagined[0]).all()
+    # the OCR's reading of each row's final board, as it reads those very frames
+    read = index["videos"][0]["final_board_read"]
+    assert list(read) == ["truth", "truth_plan", "planner_plan"]
+    assert read["truth"] == tiny_ocr["reader"].read(truth[-1:])[0].to_json()
+    assert read["truth_plan"] == tiny_ocr["reader"].read(imagined[0][-1:])[0].to_json() == read["planner_plan"]

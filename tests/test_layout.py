@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Bottom to top; a folder may import its own modules and those of lower layers. Folders that
 # share a layer (the model families) may not import each other.
 LAYERS = (("core",), ("sim",), ("data",), ("nn",), ("planner", "ocr", "text"), ("video",), ("evaluation",),
-          ("report",), ("experiments",), ("cli",))
+          ("agent",), ("report",), ("experiments",), ("cli",))
 RANK = {folder: rank for rank, layer in enumerate(LAYERS) for folder in layer}
 
 

@@ -90,7 +90,7 @@ def tiny_planner(tmp_path_factory):
                            n_layer=2, n_embd=64, n_head=4, epochs=6, batch_size=32, learning_rate=3e-3, seed=0)
     out = tmp_path_factory.mktemp("planner")
     info = train_planner(videos, params, out, show_progress=False)
-    return Planner(out), videos, info
+    return Planner(out), videos, info | {"dir": out}
 
 
 def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
@@ -232,3 +232,29 @@ def test_bench_plan_prints_json_rows_for_each_mode(tiny_planner):
         ("greedy, free", 8), ("greedy, constrained", 8), ("sampled x8, constrained", 8)]
     assert all(row["plans_per_s"] > 0 for row in rows)
     assert seepp("bench", "plan", "--plans", "0").returncode == 2
+
+
+@pytest.mark.slow
+def test_the_planner_is_logged_as_an_mlflow_transformers_model(tiny_planner, tmp_path, monkeypatch):
+    """The planner stage's model logging: MLflow gives back a text-generation pipeline that
+    continues a prompt as the saved planner does (greedy)."""
+    import mlflow
+
+    from seepp.core.grammar import planner_prompt
+    from seepp.core.tracking import tracked_run
+    from seepp.data.manifest import video_objects
+    from seepp.planner.train import log_mlflow_model
+
+    planner, videos, info = tiny_planner
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    with tracked_run("planner_train", {}) as run:
+        uri = log_mlflow_model(run, info["dir"])
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    pipeline = mlflow.transformers.load_model(uri)
+    assert type(pipeline).__name__ == "TextGenerationPipeline"
+    prompt = planner_prompt(videos[0]["word"], video_objects(videos[0]))
+    ids = pipeline.tokenizer(prompt, return_tensors="pt")["input_ids"]
+    ours = planner.model.generate(ids, max_new_tokens=12, do_sample=False)
+    theirs = pipeline.model.generate(ids, max_new_tokens=12, do_sample=False)
+    assert (ours == theirs).all()
+    assert mlflow.MlflowClient().get_run(run.run_id).info.status == "FINISHED"

@@ -105,3 +105,28 @@ def test_the_page_holds_the_libraries_the_lock_file_pins(tmp_path):
     (tmp_path / "vega-embed" / LIBRARIES[2][1]).write_text("x = '</script>';")
     with pytest.raises(ValueError, match="inline"):
         page(tmp_path)
+
+
+@pytest.mark.slow
+def test_the_committed_gallery_loads_every_image_without_an_error():
+    """reports/gallery.html as the report stage wrote it, opened from disk in Chromium with every
+    request off the disk refused: each image loads, no script or console error, the rows are
+    labelled and the OCR's reading of each imagined final board is shown."""
+    from playwright.sync_api import sync_playwright
+
+    page_file = REPO / "reports" / "gallery.html"
+    errors, requests = [], []
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
+        page = browser.new_page()
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
+        page.route("**/*", lambda route: (requests.append(route.request.url), route.abort())
+                   if not route.request.url.startswith("file://") else route.continue_())
+        page.goto(page_file.as_uri(), wait_until="load")
+        images = page.evaluate("() => Array.from(document.images).map(i => [i.getAttribute('src'), i.naturalWidth])")
+        text = page.inner_text("body")
+        browser.close()
+    assert not errors and not requests, (errors, requests)
+    assert images and all(width > 0 for _, width in images), [src for src, width in images if not width]
+    assert text.count("along the true plan") >= len(images) and "the OCR reads the final board" in text

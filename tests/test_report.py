@@ -11,6 +11,8 @@ import pyarrow.parquet as pq
 import yaml
 from PIL import Image
 
+from tests.conftest import REPO
+
 from seepp.report.report import (
     PAPER_TABLE_II,
     Run,
@@ -282,3 +284,40 @@ def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
     listed = json.loads(subprocess.run([sys.executable, "-m", "seepp.cli", "exps", "--json"], cwd=tmp_path,
                                        capture_output=True, text=True, timeout=120).stdout)
     assert [r["run"] for r in listed] == ["workspace", "csm-unseen"]
+
+
+def test_metric_files_hold_numbers_and_their_sidecars_the_words(tmp_path):
+    """write_metrics: DVC's file gets the numbers (the headline first, "n/a" as null), the sidecar the
+    words, and reading both gives the tree back."""
+    from seepp.core.files import about_path, read_metrics, write_metrics
+
+    tree = {"model": "csm", "image_vs_truth": {"mean_over_samples": {"ssim": 0.8, "lpips": "n/a"},
+                                               "how": {"ssim": "scikit-image"}},
+            "per_keyframe": [{"keyframe": 1, "letter": 50.0}], "pipelines": {"free": {"per_keyframe": "n/a: none"}},
+            "ocr_vs_plan": {"accuracy": 97.5}, "valid": True}
+    path = tmp_path / "video.json"
+    write_metrics(path, tree, first=("ocr_vs_plan",))
+    numbers, about = json.loads(path.read_text()), json.loads(about_path(path).read_text())
+    assert list(numbers) == ["ocr_vs_plan", "image_vs_truth", "per_keyframe", "valid"]
+    assert numbers["image_vs_truth"] == {"mean_over_samples": {"ssim": 0.8, "lpips": None}}
+    assert about == {"model": "csm", "image_vs_truth": {"how": {"ssim": "scikit-image"}},
+                     "pipelines": {"free": {"per_keyframe": "n/a: none"}}}
+    tree["image_vs_truth"]["mean_over_samples"]["lpips"] = None
+    assert read_metrics(path) == tree
+
+
+def test_the_committed_metric_files_hold_numbers_only():
+    """What `dvc metrics show` reads: no prose, hash or name among the numbers; each has its sidecar."""
+    import yaml
+
+    from seepp.core.files import about_path
+    from seepp.core.numbers import flatten
+
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    declared = [next(iter(entry)) for stage in stages.values() for entry in stage.get("metrics", [])]
+    assert len(declared) >= 7
+    for name in declared:
+        leaves = flatten(json.loads((REPO / name).read_text()), into_lists=True)
+        words = {key: value for key, value in leaves.items() if isinstance(value, str)}
+        assert not words, f"{name} holds words: {words}"
+        assert (REPO / about_path(name)).is_file()

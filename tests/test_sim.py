@@ -13,7 +13,7 @@ from seepp.data import render as render_module
 from seepp.data.render import VideoJob, render_video
 from seepp.sim.episode import EpisodeFailed, board_state, run_episode
 from seepp.sim.scene import Placement, Scene, board_footprint, footprint, sample_scene
-from seepp.sim.world import Pose2D
+from seepp.sim.world import Pose2D, World
 
 UNSEEN = frozenset("FJQX")
 
@@ -66,9 +66,9 @@ def test_keyframes_differ_exactly_where_a_letter_moved(world):
     index = {p.obj: i for i, p in enumerate(scene.placements)}
     for k, action in enumerate(actions):
         moved = index[action.obj]
-        body = world.letters[moved]
         # where the moved letter was (its initial pose) and where it went (its final pose)
         world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+        body = world.letters[moved]  # each build makes new bodies
         before = world.segmentation() == body
         world.set_letter_pose(moved, *final_poses[moved])
         after = world.segmentation() == body
@@ -84,13 +84,52 @@ def test_frames_are_deterministic(world):
     assert all(np.array_equal(a.image, b.image) for a, b in zip(first.frames, again.frames))
 
 
-def test_unreachable_letter_fails_the_board_check(world):
+@pytest.mark.parametrize("dense", [True, False])
+def test_unreachable_letter_fails_the_board_check(world, dense):
     scene = sample_scene("MATE", COLORS, UNSEEN, np.random.default_rng(0))
     far = [Placement(p.obj, Pose2D(1.4, 0.5, 0.0)) if p.obj == scene.word_objects[0] else p for p in scene.placements]
     unreachable = Scene(scene.word, scene.word_objects, tuple(far), scene.board)
     actions = plan_actions(unreachable.word_objects, (0, 1, 2, 3))
     with pytest.raises(EpisodeFailed, match="board reads"):
-        run_episode(world, unreachable, actions, 2)
+        run_episode(world, unreachable, actions, 2, dense=dense)
+
+
+def test_keyframes_without_the_path_show_what_the_path_leads_to(world):
+    """Keyframe-only episodes solve IK at the grasp and the release alone: the same boards, the
+    letters within a few millimetres and degrees of where the arm's path puts them, and the
+    same pictures but for a few edge pixels."""
+    for seed, word in enumerate(["MATE", "JAZZ", "WORD"]):
+        rng = np.random.default_rng(seed)
+        scene = sample_scene(word, COLORS, UNSEEN, rng)
+        actions = plan_actions(scene.word_objects, sample_order(rng))
+        path = run_episode(world, scene, actions, 3)
+        path_poses = [world.letter_pose(i) for i in range(len(scene.placements))]
+        jump = run_episode(world, scene, actions, 3, dense=False)
+        assert len(jump.frames) == 5 and [f.keyframe_index for f in jump.frames] == [0, 1, 2, 3, 4]
+        keyframes = [f for f in path.frames if f.keyframe_index is not None]
+        assert [f.board for f in jump.frames] == [f.board for f in keyframes]
+        for i, (position, orientation) in enumerate(path_poses):
+            assert math.dist(position, world.letter_pose(i)[0]) < 0.003
+            turn = world.client.getEulerFromQuaternion(orientation)[2] - world.letter_yaw(i)
+            assert abs((turn + math.pi) % (2 * math.pi) - math.pi) < math.radians(2)
+        for a, b in zip(keyframes, jump.frames):
+            differ = np.abs(a.image.astype(int) - b.image.astype(int)).max(axis=-1) > 40
+            assert differ.mean() < 0.01
+
+
+def test_a_reused_world_renders_a_scene_as_a_fresh_one_does(world):
+    """The world keeps its table and arm between scenes: nothing of the last scene shows in the next."""
+    rng = np.random.default_rng(7)
+    scene = sample_scene("QUIZ", COLORS, UNSEEN, rng)
+    actions = plan_actions(scene.word_objects, sample_order(rng))
+    episode_for(world, "BOOK", 1)  # another scene first, its episode run to the end
+    reused = run_episode(world, scene, actions, 1, dense=False)
+    fresh_world = World(64)
+    try:
+        fresh = run_episode(fresh_world, scene, actions, 1, dense=False)
+    finally:
+        fresh_world.close()
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(reused.frames, fresh.frames))
 
 
 def test_failed_episodes_are_resampled_and_counted(world, tiny_params, monkeypatch):

@@ -34,6 +34,8 @@ def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
     assert found.data.tags["seepp.pid"] == str(os.getpid()) and found.data.tags["mlflow.user"]
     assert found.data.metrics["test_words.task_success"] == 99.5
     assert [a.path for a in client.list_artifacts(found.info.run_id, "model")] == ["model/weights.pt"]
+    assert found.info.artifact_uri.startswith((tmp_path / "mlruns").as_uri())  # beside the store, not the cwd
+    assert (tmp_path / "mlruns").is_dir() and "mlflow.parentRunId" not in found.data.tags  # no dvc above pytest
     assert client.get_experiment_by_name(EXPERIMENT).tags["mlflow.experimentKind"] == "custom_model_development"
     assert [m.value for m in client.get_metric_history(found.info.run_id, "loss")] == [1.0, 0.5, 1 / 3]
     assert repo_root(REPO / ".dvc" / "tmp" / "exps" / "tmpab12" / "stages") == REPO
@@ -109,3 +111,55 @@ def test_killed_and_terminated_stages_never_stay_running(tmp_path):
     assert later.wait(timeout=120) == 0
     assert client.get_run(ids["killed"]).info.status == "FAILED"
     assert client.get_run(ids["killed"]).data.tags["seepp.ended"] == "its process was found dead"
+
+
+@pytest.mark.slow
+def test_one_dvc_repro_nests_its_stages_under_one_parent_run(tmp_path):
+    """A real `dvc repro` of two stages: both runs are children of one `pipeline-workspace` run;
+    a second `dvc repro` makes a second parent."""
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    (repo / "stage.py").write_text("import sys\nfrom pathlib import Path\nfrom seepp.core.tracking import tracked_run\n"
+                                   "with tracked_run(sys.argv[1], {}):\n    Path(sys.argv[1]).touch()\n")
+    (repo / "dvc.yaml").write_text("stages:\n"
+                                   "  first:\n    cmd: python stage.py first\n    outs: [first]\n"
+                                   "  second:\n    cmd: python stage.py second\n    deps: [first]\n    outs: [second]\n")
+    env = {**os.environ, "SEEPP_MLFLOW_URI": uri, "DVC_NO_ANALYTICS": "1"}
+    env.pop("DVC_EXP_NAME", None)
+    for command in (["git", "init", "-q"], ["dvc", "init", "-q"], ["dvc", "repro", "-q"], ["dvc", "repro", "-q", "-f"]):
+        subprocess.run(command, cwd=repo, env=env, check=True, capture_output=True)
+    client = MlflowClient(uri)
+    runs = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
+    parents = {r.info.run_id: r for r in runs if r.data.tags["stage"] == "pipeline"}
+    children = [r for r in runs if r.data.tags["stage"] != "pipeline"]
+    assert len(parents) == 2 and len(children) == 4
+    assert {r.info.run_name for r in parents.values()} == {"pipeline-workspace"}
+    assert all(r.info.status == "FINISHED" for r in runs)
+    by_parent = {}
+    for child in children:
+        by_parent.setdefault(child.data.tags["mlflow.parentRunId"], []).append(child.data.tags["stage"])
+    assert set(by_parent) == set(parents) and all(sorted(v) == ["first", "second"] for v in by_parent.values())
+
+
+def test_a_finished_experiments_runs_get_its_own_commit(tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT, tag_experiment_commit, tracked_run
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
+    for name in ("exp-a", "exp-b"):
+        monkeypatch.setenv("DVC_EXP_NAME", name)
+        with tracked_run("train", {"model": "csm"}):
+            pass
+    assert tag_experiment_commit("exp-a", "a" * 40, "b" * 40) == 1
+    client = MlflowClient(uri)
+    runs = {r.data.tags["dvc_exp"]: r.data.tags for r in
+            client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])}
+    assert runs["exp-a"]["mlflow.source.git.commit"] == "a" * 40 and runs["exp-a"]["seepp.baseline_commit"] == "b" * 40
+    assert runs["exp-b"]["mlflow.source.git.commit"] == runs["exp-b"]["git_sha"]

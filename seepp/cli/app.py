@@ -44,6 +44,9 @@ def video_row(video_id: str, manifests: Path, columns: list[str] | None = None) 
     return rows[0]
 
 
+OUTPUTS = Path("outputs")  # where commands write what they make unless told otherwise (ignored by git)
+
+
 def writable_file(path: Path, what: str, suffix: str | None = None) -> Path:
     """An output file's folder made and tried before any work: a read-only or impossible path is one
     line now, not a traceback after the work (or after half the outputs are written)."""

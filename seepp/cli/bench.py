@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.cli.app import ParamsOption, bench_app
+from seepp.cli.app import ParamsOption, at_least, bench_app
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
@@ -30,16 +30,24 @@ def bench_plan_command(model: Path = typer.Option(PLANNER_DIR, help="planner fol
 
 
 @bench_app.command("render")
-def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option(4, help="videos per mode"),
+def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option(20, help="videos per mode"),
+                         workers: int = typer.Option(None, help="render stage processes (default: $SEEPP_WORKERS "
+                                                                "or one per core)"),
                          as_json: bool = typer.Option(False, "--json", help="print JSON")):
-    """Videos/s, frames/s and peak memory of rendering, keyframe-only and dense."""
+    """Videos/s, frames/s and peak memory of rendering, keyframe-only and dense, each beside the
+    renderer's own limit (the same frames rendered with nothing else); then the render stage on
+    `--workers` processes, keyframe-only."""
+    from seepp.data.render import default_workers
     from seepp.experiments.bench import bench_render
 
-    if videos < 1:
-        raise SeeppError("--videos must be at least 1")
+    at_least(videos, 1, "--videos")
+    if workers is not None:
+        at_least(workers, 1, "--workers")
     headers = {"mode": "mode", "videos": "videos", "frames": "frames", "seconds": "s", "videos_per_s": "videos/s",
-               "frames_per_s": "frames/s", "image_size": "px", "peak_rss_mib": "peak MiB"}
-    _print_rows("seepp bench render (one process)", bench_render(load_params(params), videos), headers, as_json)
+               "frames_per_s": "frames/s", "limit_videos_per_s": "limit videos/s", "of_limit_percent": "% of limit",
+               "image_size": "px", "peak_rss_mib": "peak MiB"}
+    rows = bench_render(load_params(params), videos, workers or default_workers())
+    _print_rows("seepp bench render", rows, headers, as_json)
 
 
 @bench_app.command("ocr")

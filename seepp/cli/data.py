@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import ParamsOption, app, at_least, found, video_row, writable_file
+from seepp.cli.app import OUTPUTS, ParamsOption, app, at_least, found, video_row, writable_file
 from seepp.core.files import write_json
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
@@ -38,7 +38,7 @@ def manifest(params: Path = ParamsOption, raw: Path = typer.Option(RAW_DIR, help
 
 
 @app.command()
-def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG (default VIDEO_ID.png)"),
+def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG (default outputs/VIDEO_ID.png)"),
          gif: Path = typer.Option(None, help="GIF of all frames (default: --out with .gif)"),
          keyframe: int = typer.Option(None, help="instead, write keyframe K (0: the initial frame) alone, as stored, "
                                       "to --out: what `seepp read` and `seepp plan --image` take"),
@@ -50,7 +50,7 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
     at_least(tile, 16, "--tile", 1024)
     if keyframe is not None:
         at_least(keyframe, 0, "--keyframe", N_KEYFRAMES - 1)
-    default = Path(f"{video_id}.png" if keyframe is None else f"{video_id}_keyframe{keyframe}.png")
+    default = OUTPUTS / (f"{video_id}.png" if keyframe is None else f"{video_id}_keyframe{keyframe}.png")
     out = writable_file(out or default, "--out", ".png")
     if keyframe is None:
         gif = writable_file(gif or out.with_suffix(".gif"), "--gif", ".gif")
@@ -67,5 +67,5 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
         typer.echo(f"{out} (keyframe {keyframe} of {video_id}: {video['task']})")
         return
     keyframe_strip(video, frames, tile).save(out)
-    frames_gif(frames, gif, tile)
+    frames_gif(frames, gif, tile, task=video["task"])
     typer.echo(f"{out} ({video['task']}), {gif} ({frames.num_rows} frames)")

@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from seepp.cli.app import (
+    OUTPUTS,
     ParamsOption,
     app,
     at_least,
@@ -97,7 +98,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
             scene: str = typer.Option(None, help="VIDEO_ID: start from that dataset video's first frame "
                                       "(its ground truth goes beside the imagined frames)"),
             seed: int = typer.Option(None, help="or render a fresh scene for the word from this seed"),
-            out: Path = typer.Option(Path("imagined.gif"), help="GIF to write"),
+            out: Path = typer.Option(OUTPUTS / "imagined.gif", help="GIF to write"),
             frames: Path = typer.Option(None, help="also write every imagined frame as PNG into this folder"),
             samples: int = typer.Option(1, help=f"samples of z to imagine (at most {MAX_SAMPLES})"),
             sample_seed: int = typer.Option(0, help="seed of the z samples"),
@@ -121,7 +122,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
         writable_folder(frames, "--frames")
     from PIL import Image
 
-    from seepp.data.viz import side_by_side_gif
+    from seepp.data.viz import side_by_side_gif, step_captions
     from seepp.planner.decoding import Planner
     from seepp.video.imagine import VideoPredictor
     from seepp.video.imagine import imagine as imagine_frames
@@ -136,7 +137,8 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
         if parse_task(video["task"]) != word:
             truth = None  # another word than the video's: no ground truth to show
     else:
-        first, objects = _fresh_scene(word, seed)
+        first, sampled = fresh_scene(word, seed)
+        objects = [p.obj for p in sampled.placements]
     plan = None
     if predictor.needs_plan:
         missing = [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]
@@ -151,7 +153,8 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     imagined = imagine_frames(predictor, first, task, plan, samples, sample_seed)
     videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
     labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
-    side_by_side_gif(videos, labels, out, tile)
+    plan_texts = None if plan is None else [action.text for action in plan]
+    side_by_side_gif(videos, labels, out, tile, captions=step_captions(task, plan_texts, imagined.shape[1]))
     if frames is not None:
         for k, video in enumerate(imagined):
             for t, frame in enumerate(video):
@@ -170,7 +173,7 @@ def _scene_frames(video: dict, manifests: Path, mode: str):
     return sequence.frames[0].permute(0, 2, 3, 1).numpy(), video_objects(video)
 
 
-def _sampled_scene(word: str, seed: int):
+def sampled_scene(word: str, seed: int):
     """A new scene for `word` from the dataset's scene sampler: the one `--seed N` names."""
     import numpy as np
 
@@ -182,24 +185,24 @@ def _sampled_scene(word: str, seed: int):
 
 def _sampled_objects(word: str, seed: int):
     """The objects of the scene `--seed` names (`seepp imagine --seed` renders the same one)."""
-    return [p.obj for p in _sampled_scene(word, seed).placements]
+    return [p.obj for p in sampled_scene(word, seed).placements]
 
 
-def _fresh_scene(word: str, seed: int):
-    """The scene `--seed` names, rendered: its first frame and objects."""
+def fresh_scene(word: str, seed: int):
+    """The scene `--seed` names, rendered: its first frame [64, 64, 3] and the scene."""
     from PIL import Image
 
     from seepp.data.frames import to_model_frame
     from seepp.sim.world import World
 
-    sampled = _sampled_scene(word, seed)
+    sampled = sampled_scene(word, seed)
     world = World(64)
     try:
         world.build(sampled.board, [(p.obj, p.pose) for p in sampled.placements])
         image = world.render()
     finally:
         world.close()
-    return to_model_frame(Image.fromarray(image)), [p.obj for p in sampled.placements]
+    return to_model_frame(Image.fromarray(image)), sampled
 
 
 def _require_file(path: Path | None, what: str) -> None:

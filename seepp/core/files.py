@@ -55,6 +55,68 @@ def write_json(path: Path, value) -> None:
         tmp.write_text(json.dumps(value, indent=2) + "\n")
 
 
+def about_path(path: Path | str) -> Path:
+    """A metric file's sidecar: `metrics/video.json` -> `metrics/video.about.json`."""
+    path = Path(path)
+    return path.with_name(path.name.removesuffix(".json") + ".about.json")
+
+
+def split_metrics(tree) -> tuple[object, object]:
+    """(numbers, about) of a metrics tree: the numbers (bools and nulls too; "n/a" becomes null)
+    where DVC shows them, and the words beside them (how each was computed, which model, a
+    hash) where the tables and the README read them. A list holding any text goes to `about`."""
+    if isinstance(tree, dict):
+        numbers, about = {}, {}
+        for key, value in tree.items():
+            n, a = split_metrics(value)
+            if n is not _NONE:
+                numbers[key] = n
+            if a is not _NONE:
+                about[key] = a
+        return numbers if numbers or not about else _NONE, about if about else _NONE
+    if tree == "n/a":
+        return None, _NONE
+    if isinstance(tree, str) or (isinstance(tree, list) and _has_text(tree)):
+        return _NONE, tree
+    if isinstance(tree, list):
+        return [split_metrics(item)[0] for item in tree], _NONE
+    return tree, _NONE
+
+
+_NONE = object()  # "nothing on this side", distinct from a null number
+
+
+def _has_text(tree) -> bool:
+    if isinstance(tree, dict):
+        return any(_has_text(v) for v in tree.values())
+    if isinstance(tree, list):
+        return any(_has_text(v) for v in tree)
+    return isinstance(tree, str) and tree != "n/a"
+
+
+def merge_metrics(numbers, about):
+    """The inverse of split_metrics (but for "n/a", which stays null): one tree for readers."""
+    if isinstance(numbers, dict) and isinstance(about, dict):
+        return {**numbers, **{k: merge_metrics(numbers.get(k), v) if k in numbers else v for k, v in about.items()}}
+    return numbers if about is None else about
+
+
+def write_metrics(path: Path, metrics: dict, first: tuple[str, ...] = ()) -> None:
+    """`metrics` as DVC reads them, numbers only, the `first` keys (the headline) at the top,
+    and their sidecar (about_path) with everything else."""
+    ordered = {k: metrics[k] for k in first if k in metrics} | metrics
+    numbers, about = split_metrics(ordered)
+    write_json(path, {} if numbers is _NONE else numbers)
+    write_json(about_path(path), {} if about is _NONE else about)
+
+
+def read_metrics(path: Path) -> dict:
+    """A metric file merged with its sidecar (absent: the file alone, as files written before it)."""
+    sidecar = about_path(path)
+    about = json.loads(sidecar.read_text()) if sidecar.is_file() else None
+    return merge_metrics(json.loads(Path(path).read_text()), about)
+
+
 def file_sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as f:

@@ -103,13 +103,19 @@ class Section:
 class DataParams(Section):
     PATH = "data"
     seed: int = top_level(0, "the pipeline's seed")
-    n_videos: int = option(600, "videos rendered")
-    n_words: int = option(500, "distinct 4-letter words among them")
+    n_videos: int = option(5154, "videos rendered (the paper's 5154)")
+    n_words: int = option(3368, "distinct 4-letter words among them (the paper's 3368)")
     word_list: str = option("english-words:web2", "english-words:NAME, or a text file, one 4-letter word a line")
     colors: tuple[str, ...] = option(tuple(COLORS), "the letters' colors")
     unseen_letters: tuple[str, ...] = option(("F", "J", "Q", "X"), "never in a training scene of the unseen split")
     random_test_fraction: float = option(0.0904, "the random split's test share (the paper's 466 of 5154 videos)")
+    random_test_word_fraction: float = option(0.1312, "words with a video on the random split's test side "
+                                                       "(the paper's 442 of 3368)")
+    random_test_only_fraction: float = option(0.0564, "words with every video on the random split's test side "
+                                                      "(the paper's 190 of 3368)")
     unseen_word_fraction: float = option(0.1131, "words holding an unseen letter (the paper's 381 of 3368)")
+    unseen_video_fraction: float = option(0.0968, "videos spelling such a word: the unseen split's test side "
+                                                  "(the paper's 499 of 5154)")
 
     def __post_init__(self):
         if self.n_videos <= 0:
@@ -124,7 +130,8 @@ class DataParams(Section):
         unseen = self.unseen_letters
         if len(unseen) != 4 or len(set(unseen)) != 4 or not all(ch in LETTERS for ch in unseen):
             _fail(f"data.unseen_letters must be 4 distinct capital letters, got {list(unseen)}")
-        for name in ("random_test_fraction", "unseen_word_fraction"):
+        for name in ("random_test_fraction", "random_test_word_fraction", "random_test_only_fraction",
+                     "unseen_word_fraction", "unseen_video_fraction"):
             if not 0.0 < getattr(self, name) < 1.0:
                 _fail(f"data.{name} must be between 0 and 1, got {getattr(self, name)}")
 
@@ -133,7 +140,9 @@ class DataParams(Section):
 class RenderParams(Section):
     PATH = "render"
     image_size: int = option(128, "stored frame size in pixels; the models downsample to 64")
-    frames_per_action: int = option(6, "dense frames per action, the last being its keyframe")
+    dense: bool = option(False, "store every frame along the arm's path (video.mode=dense needs them), "
+                                "not only the 5 keyframes, which need no path")
+    frames_per_action: int = option(6, "dense frames per action, the last being its keyframe (render.dense only)")
     videos_per_shard: int = option(25, "videos per Parquet shard of data/raw")
 
     def __post_init__(self):
@@ -151,12 +160,12 @@ class PlannerParams(Section):
     seed: int = top_level(0, "the pipeline's seed")
     base_model: str | None = option(None, "a model to fine-tune (gpt2-medium, or a folder); null: GPT-2 from scratch")
     scene_aware: bool = option(True, "the prompt lists the scene's 6 objects, so plans name colors that exist")
-    augment_orders: bool = option(True, "train on every policy-valid order of each training scene")
+    augment_orders: bool = option(False, "train on every policy-valid order of each training scene")
     recolorings: int = option(4, "extra copies of each scene and plan with the color names permuted")
     n_layer: int = option(3, "GPT-2 layers")
     n_embd: int = option(96, "GPT-2 width")
     n_head: int = option(4, "GPT-2 attention heads")
-    epochs: int = option(12, "passes over the corpus")
+    epochs: int = option(8, "passes over the corpus")
     batch_size: int = option(32, "plans per step")
     learning_rate: float = option(0.003, "AdamW's peak learning rate (warm-up, then cosine)")
 
@@ -177,7 +186,7 @@ class OcrParams(Section):
     locator_width: int = option(48, "channels of the net that finds the slots and the letters")
     glyph_width: int = option(24, "channels of the net that reads one letter (x2, x4 deeper)")
     hidden: int = option(128, "the glyph reader's hidden width")
-    epochs: int = option(10, "passes over the training frames")
+    epochs: int = option(5, "passes over the training frames")
     batch_size: int = option(64, "frames per step")
     learning_rate: float = option(0.002, "Adam's peak learning rate")
     blur_max: float = option(1.5, "training blurs half the frames with a Gaussian of sigma up to this (pixels)")
@@ -233,7 +242,7 @@ class CopyParams(Section):
 
     PATH = "video.copy"
     width: int = option(16, "the letter finder's channels at 64 px (x2 at 32 px, x4 below), and the fill decoder's")
-    epochs: int = option(16, "ecsm_copy's epochs, in place of video.epochs (its step costs more; it needs fewer)")
+    epochs: int = option(2, "ecsm_copy's epochs, in place of video.epochs (its step costs more; it needs fewer)")
     pasted_letters: int = option(2, "font-rendered letters pasted on the table of each training video: the prior")
     locate_weight: float = option(0.1, "the finders' losses (where each letter, slot, relation is) beside the pixels'")
 
@@ -261,7 +270,7 @@ class VideoParams(Section):
     learning_rate: float = option(0.002, "Adam's learning rate")
     beta1: float = option(0.9, "Adam's beta1")
     batch_size: int = option(16, "the global batch, over all processes")
-    epochs: int = option(60, "passes over the training videos (ecsm_copy: video.copy.epochs)")
+    epochs: int = option(7, "passes over the training videos (ecsm_copy: video.copy.epochs)")
     checkpoint_every: int = option(200, "steps between resumable checkpoints")
     held_out: int = option(16, "training-split videos kept out of training: their loss and errors, logged each "
                                "epoch, show overfitting")
@@ -319,6 +328,8 @@ class Params:
             _fail(f"seed must be >= 0, got {self.seed}")
         if self.split not in SPLITS:
             _fail(f"split must be one of {', '.join(SPLITS)}, got {self.split!r}")
+        if self.video.mode == "dense" and not self.render.dense:
+            _fail("video.mode: dense needs render.dense: true (the dataset would hold keyframes only)")
 
 
 TOP_LEVEL = ("seed", "split", "model")

@@ -3,7 +3,8 @@
 Every training and evaluation stage logs through `tracked_run`, so all runs land in one
 `mlflow.db`, including runs of queued DVC experiments, which execute in a temporary copy
 of the repo under .dvc/tmp/exps/ (the URI is absolute and points back at the real root).
-Browse with `mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1`.
+Browse with `mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1`. A `dvc repro`
+or `dvc exp run` groups its stages' runs under one parent run (`pipeline-<experiment>`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,14 @@ def tracking_uri() -> str:
     return os.environ.get("SEEPP_MLFLOW_URI") or f"sqlite:///{repo_root() / 'mlflow.db'}"
 
 
+def _artifact_location() -> str | None:
+    """Artifacts beside a sqlite store (`mlruns/` next to `mlflow.db`), wherever the stage runs from.
+    MLflow resolves a relative location against the working folder and stores it absolute
+    (mlflow#7670), so the location is absolute either way; None: the store's own default."""
+    uri = tracking_uri()
+    return (Path(uri[len("sqlite:///"):]).parent / "mlruns").as_uri() if uri.startswith("sqlite:///") else None
+
+
 def _store_lock() -> Path | None:
     """The lock file beside a sqlite store: its schema is created (migrated) by the first client
     that opens it, and two first clients at once leave it half-made."""
@@ -74,6 +83,67 @@ def _end_dead_runs(client, experiment_id: str) -> None:
         if tags.get("seepp.host") == host and tags.get("seepp.pid", "").isdigit() and not _alive(int(tags["seepp.pid"])):
             client.set_tag(run.info.run_id, "seepp.ended", "its process was found dead")
             client.set_terminated(run.info.run_id, "FAILED")
+
+
+def _dvc_ancestor() -> tuple[int, str] | None:
+    """(pid, start time) of the nearest ancestor process running `dvc` (Linux's /proc), else None."""
+    pid = os.getppid()
+    while pid > 1:
+        try:
+            command = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return None
+        if any(Path(part.decode(errors="replace")).name == "dvc" for part in command[:3]):  # dvc, python -m dvc
+            return pid, stat.rsplit(")", 1)[1].split()[19]  # field 22: start time, so a reused pid differs
+        pid = int(stat.rsplit(")", 1)[1].split()[1])
+    return None
+
+
+def pipeline_key() -> tuple[str, int] | None:
+    """What groups this stage's run with its pipeline's other stages, and the pid that runs them:
+    the `dvc repro` or `dvc exp run` process above this one and the experiment's name (a queue's
+    worker runs several). None for a stage run on its own."""
+    found = _dvc_ancestor()
+    if found is None:
+        return None
+    pid, started = found
+    return f"{socket.gethostname()}:{pid}:{started}:{os.environ.get('DVC_EXP_NAME', 'workspace')}", pid
+
+
+def _parent_run(client, experiment_id: str, experiment_name: str, tags: dict) -> str | None:
+    """The run that nests this pipeline run's stages, found by its key or created."""
+    key = pipeline_key()
+    if key is None:
+        return None
+    key, pid = key
+    found = client.search_runs([experiment_id], f"tags.`seepp.pipeline` = '{key}'", max_results=1)
+    if found:
+        client.update_run(found[0].info.run_id, status="RUNNING")
+        return found[0].info.run_id
+    own = {k: v for k, v in tags.items() if not k.startswith("mlflow.source.name")}
+    run = client.create_run(experiment_id, run_name=f"pipeline-{experiment_name}",
+                            tags={**own, "stage": "pipeline", "seepp.pipeline": key, "seepp.pid": str(pid)})
+    return run.info.run_id
+
+
+def tag_experiment_commit(experiment_name: str, commit: str, baseline: str | None) -> int:
+    """Give the runs of a finished DVC experiment its own commit as their source commit (while it
+    ran, only its baseline existed); -> how many runs were tagged."""
+    from mlflow.tracking import MlflowClient
+
+    lock = _store_lock()
+    with file_lock(lock) if lock else nullcontext():
+        client = MlflowClient(tracking_uri())
+        experiment = client.get_experiment_by_name(EXPERIMENT)
+    if experiment is None:
+        return 0
+    runs = client.search_runs([experiment.experiment_id], f"tags.dvc_exp = '{experiment_name}'", max_results=1000)
+    for run in runs:
+        client.set_tag(run.info.run_id, "mlflow.source.git.commit", commit)
+        if baseline:
+            client.set_tag(run.info.run_id, "seepp.baseline_commit", baseline)
+    return len(runs)
 
 
 def run_name(stage: str, params: dict, experiment: str) -> str:
@@ -153,10 +223,14 @@ def tracked_run(stage: str, params: dict):
     with file_lock(lock) if lock else nullcontext():
         client = MlflowClient()
         experiment = client.get_experiment_by_name(EXPERIMENT)
-        experiment_id = experiment.experiment_id if experiment else client.create_experiment(EXPERIMENT)
+        experiment_id = experiment.experiment_id if experiment else client.create_experiment(
+            EXPERIMENT, artifact_location=_artifact_location())
         if not experiment or experiment.tags.get(KIND_TAG) != KIND:
             client.set_experiment_tag(experiment_id, KIND_TAG, KIND)
         _end_dead_runs(client, experiment_id)
+        parent = _parent_run(client, experiment_id, experiment_name, tags)
+        if parent is not None:
+            tags["mlflow.parentRunId"] = parent
         run = client.create_run(experiment_id, run_name=run_name(stage, params, experiment_name), tags=tags)
     handle = Run(client, run.info.run_id)
     client.log_batch(run.info.run_id, params=[Param(k, str(v)[:500]) for k, v in flatten(params).items()])
@@ -168,3 +242,5 @@ def tracked_run(stage: str, params: dict):
     finally:
         handle.flush()
         client.set_terminated(run.info.run_id, status)
+        if parent is not None:  # finished as of its last stage; the next one sets it running again
+            client.set_terminated(parent, status)

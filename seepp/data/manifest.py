@@ -71,13 +71,42 @@ def _read(path: Path, schema: pa.Schema) -> pa.Table:
 
 def assign_splits(words: list[str], data: DataParams) -> tuple[list[str], list[str]]:
     """(split_random, split_unseen) for videos spelling `words`, in order."""
-    n = len(words)
-    n_test = min(n - 1, max(1, round(n * data.random_test_fraction))) if n > 1 else 0
-    test = set(np.random.default_rng([data.seed, _SPLIT_SALT]).permutation(n)[:n_test].tolist())
-    split_random = ["test" if i in test else "train" for i in range(n)]
     unseen = set(data.unseen_letters)
     split_unseen = ["test" if unseen & set(word) else "train" for word in words]
-    return split_random, split_unseen
+    return random_split(words, data), split_unseen
+
+
+def random_split(words: list[str], data: DataParams) -> list[str]:
+    """The random split's side of each video, with the paper's sizes: a share of the videos on
+    the test side (466 of 5154), spelling a share of the words (442 of 3368), a share of which
+    (190) have no training video. Test-only words are the ones with the fewest videos (ties in
+    random order); the other test words are drawn among those with a video to spare for training."""
+    n = len(words)
+    if n < 2:
+        return ["train"] * n
+    rng = np.random.default_rng([data.seed, _SPLIT_SALT])
+    videos_of: dict[str, list[int]] = {}
+    for i, word in enumerate(words):
+        videos_of.setdefault(word, []).append(i)
+    distinct = [sorted(videos_of)[i] for i in rng.permutation(len(videos_of))]
+    n_test = min(n - 1, max(1, round(n * data.random_test_fraction)))
+    n_words = min(n_test, max(1, round(len(distinct) * data.random_test_word_fraction)))
+    n_only = min(n_words, round(len(distinct) * data.random_test_only_fraction))
+    only = sorted(distinct, key=lambda w: len(videos_of[w]))[:n_only]
+    shared = [w for w in distinct if w not in set(only) and len(videos_of[w]) >= 2][:n_words - n_only]
+    spare = [w for w in shared for _ in range(len(videos_of[w]) - 2)]  # beyond one test and one training video
+    extra = n_test - sum(len(videos_of[w]) for w in only) - len(shared)
+    if len(shared) < n_words - n_only or not 0 <= extra <= len(spare):
+        raise SeeppError(f"params: the random split cannot put {n_test} of {n} videos and {n_words} of "
+                         f"{len(distinct)} words ({n_only} only) on the test side; adjust data.random_test_*")
+    n_of = {w: len(videos_of[w]) for w in only} | {w: 1 for w in shared}
+    for i in rng.choice(len(spare), extra, replace=False):
+        n_of[spare[i]] += 1
+    sides = ["train"] * n
+    for word, k in n_of.items():
+        for i in rng.permutation(videos_of[word])[:k]:
+            sides[int(i)] = "test"
+    return sides
 
 
 def _frame_digest(frames: pa.Table, digest) -> None:

@@ -74,17 +74,26 @@ def choose_words(words: list[str], data: DataParams, rng: np.random.Generator) -
 
 
 def plan_videos(data: DataParams) -> list[VideoJob]:
-    """Which word each video spells: every chosen word once, the rest drawn at random."""
+    """Which word each video spells: every chosen word once, then the rest drawn at random
+    within two groups, so that the words holding an unseen letter get their share of the
+    videos exactly (the unseen split's test side: the paper's 499 of 5154)."""
     rng = np.random.default_rng([data.seed, _WORDS_SALT])
     chosen = choose_words(load_words(data.word_list), data, rng)
-    extra = [chosen[i] for i in rng.integers(len(chosen), size=data.n_videos - len(chosen))]
-    words = chosen + extra
+    unseen = set(data.unseen_letters)
+    groups = [[w for w in chosen if unseen & set(w)], [w for w in chosen if not unseen & set(w)]]
+    n_unseen = min(max(round(data.n_videos * data.unseen_video_fraction), len(groups[0])),
+                   data.n_videos - len(groups[1]))
+    words = []
+    for group, n in zip(groups, (n_unseen, data.n_videos - n_unseen)):
+        words += group + [group[i] for i in rng.integers(len(group), size=n - len(group))]
     return [VideoJob(i, words[j]) for i, j in enumerate(rng.permutation(len(words)))]
 
 
 def render_video(world: World, job: VideoJob, data: DataParams, render: RenderParams,
-                 dense: bool = True) -> tuple[Episode, int]:
-    """The episode for `job` and how many sampled episodes failed the final check first."""
+                 dense: bool | None = None) -> tuple[Episode, int]:
+    """The episode for `job` and how many sampled episodes failed the final check first;
+    every frame when `dense` (default: render.dense), else the 5 keyframes."""
+    dense = render.dense if dense is None else dense
     for attempt in range(MAX_ATTEMPTS):
         rng = np.random.default_rng([data.seed, job.index, attempt])
         scene = sample_scene(job.word, data.colors, frozenset(data.unseen_letters), rng)
@@ -206,9 +215,11 @@ def _check_shards(folder: Path, index: dict) -> None:
             raise SeeppError(f"render: {folder / name} changed after it was written; nothing replaced")
 
 
-def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show_progress: bool = True) -> dict:
+def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show_progress: bool = True,
+                   jobs: list[VideoJob] | None = None) -> dict:
+    """Render every video the params plan (or only `jobs`) into `out_dir`."""
     data, render = DataParams.from_params(params), RenderParams.from_params(params)
-    jobs = plan_videos(data)
+    jobs = plan_videos(data) if jobs is None else jobs
     shards = [jobs[i:i + render.videos_per_shard] for i in range(0, len(jobs), render.videos_per_shard)]
     workers = max(1, min(workers or default_workers(), len(shards)))
     out_dir = Path(out_dir)
@@ -227,6 +238,7 @@ def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show
                 "words": len({job.word for job in jobs}),
                 "rejected_episodes": sum(r["rejected"] for r in results),
                 "image_size": render.image_size,
+                "dense": render.dense,
                 "unseen_letters": list(data.unseen_letters),
                 "shards": results,
             }

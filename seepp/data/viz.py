@@ -34,13 +34,47 @@ def keyframe_strip(video: dict, frames: pa.Table, tile: int = 192) -> Image.Imag
     return strip
 
 
-def frames_gif(frames: pa.Table, path: Path, tile: int = 192, ms_per_frame: int = 120) -> None:
+def step_captions(task: str, plan: list[str] | None, n_frames: int) -> list[str]:
+    """Each frame's caption: the task on the initial frame, then the instruction that led to
+    (keyframes) or is under way in (dense frames) each later one; the task alone without a plan."""
+    if not plan:
+        return [task] * n_frames
+    per_action = max(1, (n_frames - 1) // len(plan))
+    return [task] + [plan[min((t - 1) // per_action, len(plan) - 1)] for t in range(1, n_frames)]
+
+
+def _captioned(images: list[Image.Image], captions: list[str] | None, font) -> list[Image.Image]:
+    """Each image above its caption, wrapped to the image's width; one caption height for all,
+    since a GIF's frames share one size."""
+    if captions is None:
+        return images
+    wrapped = [_wrap(caption, font, images[0].width - 8) for caption in captions]
+    line_height = font.size + 3
+    height = images[0].height + line_height * max(map(len, wrapped)) + 6
+    out = []
+    for image, lines in zip(images, wrapped):
+        canvas = Image.new("RGB", (image.width, height), "white")
+        canvas.paste(image, (0, 0))
+        draw = ImageDraw.Draw(canvas)
+        for j, line in enumerate(lines):
+            draw.text((4, image.height + 3 + j * line_height), line, fill="black", font=font)
+        out.append(canvas)
+    return out
+
+
+def frames_gif(frames: pa.Table, path: Path, tile: int = 192, ms_per_frame: int = 120, task: str | None = None) -> None:
+    """The video's frames; with `task`, each captioned with the instruction under way."""
+    font = ImageFont.truetype(str(_FONT_FILE), max(10, tile // 16))
     images = [decode_png(png).resize((tile, tile), Image.NEAREST) for png in frames["image_png"].to_pylist()]
+    captions = None if task is None else [action or task for action in frames["action"].to_pylist()]
+    images = _captioned(images, captions, font)
     images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
 
 
-def side_by_side_gif(videos: list, labels: list[str], path: Path, tile: int = 128, ms_per_frame: int = 500) -> None:
-    """Videos ([T, H, W, 3] uint8 each, the same T) side by side, each under its label."""
+def side_by_side_gif(videos: list, labels: list[str], path: Path, tile: int = 128, ms_per_frame: int = 500,
+                     captions: list[str] | None = None) -> None:
+    """Videos ([T, H, W, 3] uint8 each, the same T) side by side, each under its label; with
+    `captions` (one per frame), each frame over its caption (step_captions)."""
     font = ImageFont.truetype(str(_FONT_FILE), max(10, tile // 10))
     header = font.size + 8
     images = []
@@ -51,6 +85,7 @@ def side_by_side_gif(videos: list, labels: list[str], path: Path, tile: int = 12
             canvas.paste(Image.fromarray(video[t]).resize((tile, tile), Image.NEAREST), (k * tile, header))
             draw.text((k * tile + 4, 3), label, fill="black", font=font)
         images.append(canvas)
+    images = _captioned(images, captions, font)
     images[0].save(path, save_all=True, append_images=images[1:], duration=ms_per_frame, loop=0)
 
 

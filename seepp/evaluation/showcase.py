@@ -4,7 +4,8 @@ Every run imagines the first `per_split` test videos (by id) of each split, what
 it was trained on, so the report can set the models side by side on one task (the paper's
 Figs. 3 and 4) and the gallery can show each model on every showcase task. Per video, one
 PNG of three rows of keyframes: the ground truth, the model along the ground-truth plan,
-the model along the planner's plan; showcase.json says what each row is.
+the model along the planner's plan; showcase.json says what each row is and what the OCR
+reads on each row's final board.
 """
 
 from __future__ import annotations
@@ -36,8 +37,10 @@ def showcase_videos(videos: list[dict], per_split: int) -> list[tuple[str, dict]
     return chosen
 
 
-def write_showcase(predictor, planner, showcase: list[tuple[str, dict]], frames, seed: int, out_dir: Path) -> None:
-    """Imagine each showcase video (one sample, from the prior) and write its PNG and the index."""
+def write_showcase(predictor, planner, reader, showcase: list[tuple[str, dict]], frames, seed: int,
+                   out_dir: Path) -> None:
+    """Imagine each showcase video (one sample, from the prior) and write its PNG and the index,
+    with `reader`'s (the OCR's) reading of each row's final keyframe."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
@@ -55,9 +58,11 @@ def write_showcase(predictor, planner, showcase: list[tuple[str, dict]], frames,
         rows = [truth[keyframes], by_truth[0][keyframes], by_planner[0][keyframes]]
         Image.fromarray(np.concatenate([np.concatenate(list(row), axis=1) for row in rows], axis=0)).save(
             out_dir / f"{video['video_id']}.png", optimize=True)
+        finals = reader.read(np.stack([row[-1] for row in rows]))
         entries.append({"video_id": video["video_id"], "test_of": split, "task": video["task"],
                         "word": video["word"], "truth_plan": list(video["plan"]),
-                        "planner_plan": [a.text for a in plan] if plan else None})
+                        "planner_plan": [a.text for a in plan] if plan else None,
+                        "final_board_read": {name: reading.to_json() for name, reading in zip(ROWS, finals)}})
     write_json(out_dir / INDEX, {"model": predictor.kind, "rows": list(ROWS), "videos": entries})
 
 

@@ -163,7 +163,7 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
         if len(samples) < 3:
             planned = [a.text for a in headline_plan] if headline_plan else None
             samples.append({"video_id": video["video_id"], "task": video["task"], "truth": truth,
-                            "imagined": imagined[0], "plan": planned})
+                            "imagined": imagined[0], "true_plan": video["plan"], "plan": planned})
         advance()
     headline = feeds[HEADLINE_FEED]
     curve = [{"keyframe": k + 1, **{key: None for key in ("letter", "color", "both")}} for k in range(N_SLOTS)]

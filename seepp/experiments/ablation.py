@@ -17,12 +17,14 @@ from seepp.core.errors import SeeppError
 from seepp.core.files import write_json
 from seepp.core.paths import RUNS_DIR
 from seepp.core.registry import MODELS, MODES, SPLITS
+from seepp.core.tracking import tag_experiment_commit
 from seepp.report.runs import experiment_refs, git
 
 # What a saved run keeps of its experiment's commit: the params and lock that made it, its
 # metrics, and its showcase (a folder: every file in it)
-RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video_keyframes.json", "metrics/train.json",
-             "metrics/planner.json", "reports/showcase")
+RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.about.json", "metrics/video_keyframes.json",
+             "metrics/train.json", "metrics/train.about.json", "metrics/planner.json", "metrics/planner.about.json",
+             "reports/showcase")
 
 
 def run_name(model: str, split: str, mode: str) -> str:
@@ -63,6 +65,7 @@ def save_run(root: Path, ref: str, out: Path) -> None:
                         for revision in (ref, f"{ref}^"))
     write_json(partial / ORIGIN, {"experiment": ref.rsplit("/", 1)[-1], "ref": ref, "commit": commit,
                                   "baseline_commit": baseline or None})
+    tag_experiment_commit(ref.rsplit("/", 1)[-1], commit, baseline or None)  # its MLflow runs knew only the baseline
     shutil.rmtree(out, ignore_errors=True)
     partial.replace(out)
 

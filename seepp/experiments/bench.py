@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import resource
+import tempfile
 import time
+from pathlib import Path
 
 from seepp.core.params import DataParams, RenderParams
-from seepp.data.render import plan_videos, render_video
+from seepp.data.render import plan_videos, render_dataset, render_video
 from seepp.sim.world import World
 
 
@@ -14,8 +16,11 @@ def _peak_mib() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
-def bench_render(params: dict, n_videos: int) -> list[dict]:
-    """Videos/s and frames/s in one process, keyframe-only and dense, plus peak memory."""
+def bench_render(params: dict, n_videos: int, workers: int) -> list[dict]:
+    """Videos/s and frames/s, keyframe-only and dense, in one process, each beside the limit
+    the renderer sets: the same frames of the same scenes rendered with nothing else (no
+    sampling, no IK, no board check). Then the render stage itself (PNG and Parquet
+    included) on `workers` processes, the same videos keyframe-only."""
     data, render = DataParams.from_params(params), RenderParams.from_params(params)
     jobs = plan_videos(data)[:n_videos]
     world = World(render.image_size)
@@ -23,21 +28,39 @@ def bench_render(params: dict, n_videos: int) -> list[dict]:
     try:
         render_video(world, jobs[0], data, render)  # warm-up: glyph meshes, URDF parsing
         for mode in ("keyframe", "dense"):
-            frames = 0
             start = time.perf_counter()
-            for job in jobs:
-                episode, _ = render_video(world, job, data, render, dense=mode == "dense")
-                frames += len(episode.frames)
+            episodes = [render_video(world, job, data, render, dense=mode == "dense")[0] for job in jobs]
             seconds = time.perf_counter() - start
-            rows.append({
-                "mode": mode, "videos": len(jobs), "frames": frames, "seconds": round(seconds, 3),
-                "videos_per_s": round(len(jobs) / seconds, 3), "frames_per_s": round(frames / seconds, 2),
-                "image_size": render.image_size,
-                "peak_rss_mib": _peak_mib(),
-            })
+            frames = sum(len(e.frames) for e in episodes)
+            rendering = 0.0
+            for episode in episodes:
+                world.build(episode.scene.board, [(p.obj, p.pose) for p in episode.scene.placements])
+                start = time.perf_counter()
+                for _ in episode.frames:
+                    world.render()
+                rendering += time.perf_counter() - start
+            rows.append(_render_row(mode, len(jobs), frames, seconds, render.image_size, limit=len(jobs) / rendering))
     finally:
         world.close()
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        # shards small enough that every worker gets two
+        keyframes_only = {**params, "render": {**params.get("render", {}), "dense": False,
+                                               "videos_per_shard": max(1, n_videos // (2 * workers))}}
+        index = render_dataset(keyframes_only, Path(tmp) / "raw", workers=workers, show_progress=False, jobs=jobs)
+        rows.append(_render_row(f"stage, {workers} workers", n_videos, index["frames"], time.perf_counter() - start,
+                                render.image_size, limit=None))
     return rows
+
+
+def _render_row(mode: str, videos: int, frames: int, seconds: float, image_size: int, limit: float | None) -> dict:
+    return {
+        "mode": mode, "videos": videos, "frames": frames, "seconds": round(seconds, 3),
+        "videos_per_s": round(videos / seconds, 3), "frames_per_s": round(frames / seconds, 2),
+        "limit_videos_per_s": None if limit is None else round(limit, 3),
+        "of_limit_percent": None if limit is None else round(100 * videos / seconds / limit, 1),
+        "image_size": image_size, "peak_rss_mib": _peak_mib(),
+    }
 
 
 def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:

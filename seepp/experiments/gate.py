@@ -27,6 +27,7 @@ from pathlib import Path
 import yaml
 
 from seepp.core.errors import SeeppError
+from seepp.core.files import about_path, merge_metrics
 from seepp.core.numbers import flatten
 from seepp.report.runs import git
 
@@ -56,15 +57,17 @@ def is_number(value) -> bool:
 
 def read_metrics(root: Path, revision: str | None = None) -> dict[str, dict[str, float | str]]:
     """file -> dotted key -> value, from the working tree or (revision) from git."""
+    def read(name: str) -> str | None:
+        if revision is None:
+            return (root / name).read_text() if (root / name).is_file() else None
+        shown = git(root, "show", f"{revision}:{name}")
+        return shown.stdout.decode() if shown.returncode == 0 else None
+
     metrics = {}
     for name in metric_files(root, revision):
-        if revision is None:
-            text = (root / name).read_text() if (root / name).is_file() else None
-        else:
-            shown = git(root, "show", f"{revision}:{name}")
-            text = shown.stdout.decode() if shown.returncode == 0 else None
+        text, about = read(name), read(about_path(name).as_posix())  # the sidecar's words are checked too
         if text is not None:
-            metrics[name] = values(json.loads(text))
+            metrics[name] = values(merge_metrics(json.loads(text), json.loads(about) if about else None))
     return metrics
 
 

@@ -139,3 +139,22 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     tokenizer.save_pretrained(out_dir)
     return {"examples": len(texts), "steps": step, "final_loss": float(np.mean(losses[-steps_per_epoch:])),
             "parameters": sum(p.numel() for p in model.parameters())}
+
+
+def log_mlflow_model(run, folder: Path) -> str:
+    """The saved planner as an MLflow transformers model in `run` (a `text-generation` pipeline:
+    `mlflow.transformers.load_model(uri)` gives it back, raw generation without the grammar's
+    constraints); -> its model URI. The folder's files are the run's `model` artifacts as well."""
+    import mlflow
+    import transformers
+
+    quiet_transformers()
+    components = {"model": transformers.GPT2LMHeadModel.from_pretrained(folder),
+                  "tokenizer": transformers.AutoTokenizer.from_pretrained(folder)}
+    # requirements given, so MLflow does not infer them by importing the model in a subprocess
+    requirements = [f"transformers=={transformers.__version__}", f"torch=={torch.__version__.split('+')[0]}"]
+    mlflow.set_tracking_uri(run.client.tracking_uri)
+    with mlflow.start_run(run_id=run.run_id):  # our run, resumed in MLflow's fluent API; tracked_run ends it
+        info = mlflow.transformers.log_model(transformers_model=components, name="planner", task="text-generation",
+                                             pip_requirements=requirements)
+    return info.model_uri

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import yaml
 
+from seepp.core.files import about_path, merge_metrics
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.core.paths import (
     GALLERY,
@@ -35,6 +36,7 @@ from seepp.core.registry import SPLITS
 from seepp.data.manifest import VIDEOS_FILE, read_videos
 from seepp.data.splits import train_test
 from seepp.evaluation.showcase import INDEX, split_rows
+from seepp.evaluation.video import HIGHER_IS_BETTER
 from seepp.report.runs import experiment_refs, git
 
 # The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
@@ -85,12 +87,20 @@ class Run:
         return self.video["model"], self.video["split"], self.video.get("mode", "keyframe")
 
     def json(self, path: str) -> dict | None:
-        data = self.read(path)
-        return json.loads(data) if data else None
+        return _read_json(self.read, path)
 
     @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
     def showcase(self) -> dict | None:
         return self.json(f"{SHOWCASE_DIR}/{INDEX}")
+
+
+def _read_json(read: Callable[[str], bytes | None], path: str) -> dict | None:
+    """A JSON file through `read`; a metric file merged with its sidecar (about_path), where it has one."""
+    data = read(str(path))
+    if not data:
+        return None
+    about = read(about_path(path).as_posix())
+    return merge_metrics(json.loads(data), json.loads(about) if about else None)
 
 
 def _number(value, digits: int) -> str:
@@ -229,6 +239,13 @@ def planner_table(planners: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _metric_notes(runs: list[Run]) -> str:
+    """How each image metric was computed, in the evaluate stage's own words (metrics/video.about.json)."""
+    how = next((run.video["image_vs_truth"].get("how") for run in runs if run.video["image_vs_truth"].get("how")), {})
+    return " ".join(f"{name.upper().replace('_JOD', '')}: {text}." for name, text in how.items()
+                    if name in HIGHER_IS_BETTER)
+
+
 def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
     parts = [
         "# See-PP against the paper",
@@ -243,10 +260,7 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
         "Copy the initial frame: the do-nothing baseline, the initial frame as every predicted frame, on the same "
         "test videos (a model that does not beat it has learned nothing the metric sees). Train videos: what the "
         "model trained on; held out: training-split videos it never trained on, scored each epoch to show "
-        "overfitting (metrics/train_loss.json). MSE per pixel with "
-        "frames in [0, 1]; PSNR in dB, "
-        "peak 1; SSIM scikit-image's over the color frame; LPIPS lpips' AlexNet (n/a: its weights are not on "
-        "disk); CVVDP ColorVideoVDP on the whole video, standard 4K display; PVQA n/a (no weights offline). The "
+        "overfitting (metrics/train_loss.json). " + _metric_notes(runs) + " The "
         "paper's MSE and PSNR are on scales of its own (PSNR 63.9 dB would be MSE 4e-7 per pixel in [0, 1]).*",
         "## Table II: the OCR on the final imagined keyframe, against the plan",
         table_two(runs),
@@ -322,10 +336,9 @@ def gather_runs(root, comparable_only: bool = True) -> list[Run]:
     workspace = _file_reader(root)("params.yaml")
     runs = []
     for name, source, read, folder in candidates:
-        video = read(str(VIDEO_METRICS))
-        if not video:  # no evaluate stage run: no metrics
+        metrics = _read_json(read, VIDEO_METRICS)
+        if not metrics:  # no evaluate stage run: no metrics
             continue
-        metrics = json.loads(video)
         if not comparable_only or (_shared_params(read("params.yaml"), metrics.get("model"))
                                     == _shared_params(workspace, metrics.get("model"))):
             runs.append(Run(name, metrics, source, read, folder))
@@ -445,6 +458,11 @@ SEEN_UNSEEN = [("ecsm_copy", "unseen"), ("ecsm", "unseen"), ("csm", "unseen"), (
 GALLERY_ROWS = ("ground truth", "along the true plan", "along its planner's plan")  # a showcase PNG's rows, top down
 
 
+def _board_text(reading: dict) -> str:
+    """An OCR reading's board as `red M, blue A, -, green E` (`-`: read empty)."""
+    return ", ".join("-" if slot is None else f"{slot['color']} {slot['letter']}" for slot in reading["board"])
+
+
 def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]] | None = None) -> str:
     """A static page: each showcase task with its plan, the ground truth and every run's imagined
     keyframes. Images are the runs' own showcase PNGs where they lie on disk; an experiment only in
@@ -483,6 +501,11 @@ def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]]
             caption = "planner's plan: " + ("<ol>" + "".join(f"<li>{html.escape(s)}</li>" for s in plan) + "</ol>"
                                             if plan else "none")
             label = html.escape(_label(run, video_id, trained))
+            read = entry.get("final_board_read")  # absent in showcases written before the OCR's reading was kept
+            if read:
+                caption += ("<br>the OCR reads the final board: " + "; ".join(
+                    f"{html.escape(name)}: <code>{html.escape(_board_text(read[key]))}</code>"
+                    for name, key in zip(GALLERY_ROWS, read)))
             rows = "".join(f"<span>{name}</span>" for name in GALLERY_ROWS)
             parts.append(f'<figure><div class="frames"><div class="rows">{rows}</div>'
                          f'<img src="{image.as_posix()}" alt="{label}"></div>'
@@ -497,9 +520,9 @@ def write_report(root, out, figures_dir) -> list[Run]:
     """metrics/tables.md, the figures and the gallery from every evaluated run; returns the runs it found."""
     runs = gather_runs(root)
     planners = [planner for planner in (run.json("metrics/planner.json") for run in _distinct(runs)) if planner]
-    workspace = _file_reader(Path(root))("metrics/planner.json")
+    workspace = _read_json(_file_reader(Path(root)), "metrics/planner.json")
     if workspace:
-        planners.insert(0, json.loads(workspace))
+        planners.insert(0, workspace)
     Path(out).write_text(tables_markdown(runs, planners))
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)

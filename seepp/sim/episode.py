@@ -127,62 +127,92 @@ def _release(world: World, letter: int, board_area) -> None:
     world.set_letter_pose(letter, (x, y, rest_z), c.getQuaternionFromEuler((0, 0, c.getEulerFromQuaternion(orientation)[2])))
 
 
+def _action_geometry(world: World, scene: Scene, symbolic: list[Obj | None], action: Action,
+                     letter: int, home_yaw: float):
+    """Where the letter is grasped and the slot it goes to, with the wrist's yaw at each."""
+    target = symbolic.index(action.obj)
+    (lx, ly, lz), _ = world.letter_pose(letter)
+    sx, sy = slot_center(scene.board.x, scene.board.y, scene.board.yaw, target)
+    turn = _wrap(scene.board.yaw - world.letter_yaw(letter))
+    grasp_yaw = home_yaw - turn / 2  # split the wrist turn around its home angle
+    grasp = (np.array([lx, ly, lz + LETTER_THICKNESS]), grasp_yaw)
+    place = (np.array([sx, sy, BOARD_SIZE[2] + LETTER_THICKNESS]), grasp_yaw + turn)
+    return grasp, place
+
+
 def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_action: int,
                 dense: bool = True) -> Episode:
-    """Execute `actions` in `scene`; frames_per_action frames per action, the last being
-    the keyframe (only keyframes are rendered when dense is False)."""
+    """Execute `actions` in `scene`. Dense: the arm follows its path, frames_per_action frames
+    per action, the last being the keyframe. Otherwise only the 5 keyframes, which show the arm
+    at home: each action is solved where a keyframe depends on it (IK at the grasp and the
+    release, the letter carried rigidly from one to the other) and no path is traced."""
     world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
-    index = {p.obj: i for i, p in enumerate(scene.placements)}
     home_pos, home_orn = world.suction_pose()
     home_pos, home_yaw = np.array(home_pos), _yaw_of(world, home_orn)
-    board_area = board_footprint(scene.board)
     frames = [Frame(world.render(), None, 0, board_state(world, scene))]
+    index = {p.obj: i for i, p in enumerate(scene.placements)}
+    board_area = board_footprint(scene.board)
     symbolic: list[Obj | None] = [None] * N_SLOTS
-
     for k, action in enumerate(actions):
         letter = index[action.obj]
         symbolic = apply_action(symbolic, action)
-        target = symbolic.index(action.obj)
-        (lx, ly, lz), _ = world.letter_pose(letter)
-        sx, sy = slot_center(scene.board.x, scene.board.y, scene.board.yaw, target)
-        turn = _wrap(scene.board.yaw - world.letter_yaw(letter))
-        grasp_yaw = home_yaw - turn / 2  # split the wrist turn around its home angle
-        place_yaw = grasp_yaw + turn
-        top = lz + LETTER_THICKNESS
-        waypoints = [
-            (home_pos, home_yaw),
-            (np.array([lx, ly, HOVER_Z]), grasp_yaw),
-            (np.array([lx, ly, top]), grasp_yaw),  # 2: grasp
-            (np.array([lx, ly, HOVER_Z]), grasp_yaw),
-            (np.array([sx, sy, HOVER_Z]), place_yaw),
-            (np.array([sx, sy, BOARD_SIZE[2] + LETTER_THICKNESS]), place_yaw),  # 5: release
-            (np.array([sx, sy, HOVER_Z]), place_yaw),
-            (home_pos, home_yaw),
-        ]
-        steps = _path(waypoints)
-        frame_steps = _frame_steps([travel for *_, travel in steps], frames_per_action)
-
-        grip = None  # the letter's pose in the suction frame while carried
-        for s, (position, yaw, reached, _) in enumerate(steps):
-            if s == len(steps) - 1:
-                world.set_arm(PANDA_HOME)
-            else:
-                world.move_suction(position, yaw)
-            tool = world.suction_pose()
-            if grip is not None:
-                world.set_letter_pose(letter, *world.client.multiplyTransforms(*tool, *grip))
-            if reached == 2:
-                grip = _grasp(world, letter, tool)
-            elif reached == 5 and grip is not None:
-                _release(world, letter, board_area)
-                grip = None
-            j = frame_steps.get(s)
-            if j is not None and (dense or j == frames_per_action - 1):
-                last = j == frames_per_action - 1
-                frames.append(Frame(world.render(), k, k + 1 if last else None,
-                                    board_state(world, scene, carried=letter if grip is not None else None)))
-
+        grasp, place = _action_geometry(world, scene, symbolic, action, letter, home_yaw)
+        if dense:
+            _follow_path(world, letter, grasp, place, home_pos, home_yaw, board_area, frames_per_action,
+                         lambda j, carried, k=k: frames.append(Frame(
+                             world.render(), k, k + 1 if j == frames_per_action - 1 else None,
+                             board_state(world, scene, carried))))
+        else:
+            _jump(world, letter, grasp, place, board_area)
+            frames.append(Frame(world.render(), k, k + 1, board_state(world, scene)))
     final = frames[-1].board
     if final != list(scene.word_objects):
         raise EpisodeFailed(f"board reads {board_word(final)!r}, not {scene.word!r}")
     return Episode(scene, actions, frames)
+
+
+def _jump(world: World, letter: int, grasp, place, board_area) -> None:
+    """The action's outcome without its path: a grasp the arm cannot reach, or that misses the
+    letter's top, leaves the letter where it was (and the board check rejects the episode)."""
+    grip = _grasp(world, letter, world.suction_pose()) if world.reach(*grasp) else None
+    if grip is not None and world.reach(*place):
+        world.set_letter_pose(letter, *world.client.multiplyTransforms(*world.suction_pose(), *grip))
+        _release(world, letter, board_area)
+    world.set_arm(PANDA_HOME)
+
+
+def _follow_path(world: World, letter: int, grasp, place, home_pos, home_yaw, board_area,
+                 frames_per_action: int, record) -> None:
+    """home -> above the letter -> grasp -> up -> above the slot -> release -> up -> home, by
+    Cartesian IK substeps; `record(j, carried)` at each of the action's frames_per_action frames."""
+    (grasp_pos, grasp_yaw), (place_pos, place_yaw) = grasp, place
+    hover = np.array([0.0, 0.0, HOVER_Z])
+    waypoints = [
+        (home_pos, home_yaw),
+        (grasp_pos * [1, 1, 0] + hover, grasp_yaw),
+        (grasp_pos, grasp_yaw),  # 2: grasp
+        (grasp_pos * [1, 1, 0] + hover, grasp_yaw),
+        (place_pos * [1, 1, 0] + hover, place_yaw),
+        (place_pos, place_yaw),  # 5: release
+        (place_pos * [1, 1, 0] + hover, place_yaw),
+        (home_pos, home_yaw),
+    ]
+    steps = _path(waypoints)
+    frame_steps = _frame_steps([travel for *_, travel in steps], frames_per_action)
+    grip = None  # the letter's pose in the suction frame while carried
+    for s, (position, yaw, reached, _) in enumerate(steps):
+        if s == len(steps) - 1:
+            world.set_arm(PANDA_HOME)
+        else:
+            world.move_suction(position, yaw)
+        tool = world.suction_pose()
+        if grip is not None:
+            world.set_letter_pose(letter, *world.client.multiplyTransforms(*tool, *grip))
+        if reached == 2:
+            grip = _grasp(world, letter, tool)
+        elif reached == 5 and grip is not None:
+            _release(world, letter, board_area)
+            grip = None
+        j = frame_steps.get(s)
+        if j is not None:
+            record(j, letter if grip is not None else None)

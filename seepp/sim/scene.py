@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import shapely
-from shapely.affinity import rotate, translate
+from shapely.affinity import affine_transform, rotate, translate
 from shapely.geometry import box
 
 from seepp.core.errors import SeeppError
@@ -44,9 +45,22 @@ class Scene:
     board: Pose2D
 
 
+def _placed(shape: shapely.Geometry, pose: Pose2D) -> shapely.Geometry:
+    """`shape`, given about the origin, turned by the pose's yaw and moved to its position."""
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    return affine_transform(shape, (c, -s, s, c, pose.x, pose.y))
+
+
 def footprint(obj: Obj, pose: Pose2D) -> shapely.Geometry:
-    outline = glyph_outline(obj.letter, LETTER_HEIGHT)
-    return translate(rotate(outline, pose.yaw, origin=(0, 0), use_radians=True), pose.x, pose.y)
+    return _placed(glyph_outline(obj.letter, LETTER_HEIGHT), pose)
+
+
+@lru_cache(maxsize=None)
+def _kept_clear(letter: str) -> tuple[shapely.Geometry, float]:
+    """The letter's footprint grown by CLEARANCE, at the origin, and the radius it fits in:
+    buffered once per letter rather than at every sampled pose."""
+    shape = glyph_outline(letter, LETTER_HEIGHT).buffer(CLEARANCE)
+    return shape, shapely.hausdorff_distance(shape, shapely.Point(0, 0))  # its farthest point from the origin
 
 
 def board_footprint(board: Pose2D) -> shapely.Geometry:
@@ -90,15 +104,21 @@ def sample_scene(word: str, colors: tuple[str, ...], unseen_letters: frozenset[s
 
 def _scatter(objects: list[Obj], board: Pose2D, rng: np.random.Generator) -> tuple[Placement, ...]:
     """Rejection sampling of poses whose footprints keep CLEARANCE from each other and the board."""
+    board_zone = board_footprint(board).buffer(CLEARANCE)
     for _ in range(_MAX_TRIES):
-        taken = [board_footprint(board).buffer(CLEARANCE)]
+        taken: list[tuple[shapely.Geometry, Pose2D, float]] = []
         placements = []
         for obj in objects:
+            clear, radius = _kept_clear(obj.letter)
             for _ in range(_MAX_TRIES):
                 pose = Pose2D(rng.uniform(*SCATTER_X), rng.uniform(*SCATTER_Y), rng.uniform(-math.pi, math.pi))
-                shape = footprint(obj, pose).buffer(CLEARANCE)
-                if not any(shape.intersects(other) for other in taken):
-                    taken.append(shape)
+                # shapes whose enclosing circles are apart cannot touch: the exact test only for the rest
+                near = [other for other, p, r in taken if math.dist((pose.x, pose.y), (p.x, p.y)) < radius + r]
+                if board_zone.distance(shapely.Point(pose.x, pose.y)) < radius:
+                    near.append(board_zone)
+                shape = _placed(clear, pose) if near else None
+                if not any(shape.intersects(other) for other in near):
+                    taken.append((shape or _placed(clear, pose), pose, radius))
                     placements.append(Placement(obj, pose))
                     break
             else:

@@ -71,6 +71,7 @@ PANDA_SUCTION_LINK = 11  # panda_grasptarget, between the fingers
 PANDA_HOME = (0.0, -0.6, 0.0, -2.4, 0.0, 1.9, 0.785)
 _PANDA_LOWER = (-2.9, -1.76, -2.9, -3.07, -2.9, -0.0175, -2.9)
 _PANDA_UPPER = (2.9, 1.76, 2.9, -0.0698, 2.9, 3.75, 2.9)
+_REACH_SOLVES = 5  # IK solves from home toward a pose before it counts as unreachable
 _PANDA_RANGE = tuple(u - lo for lo, u in zip(_PANDA_LOWER, _PANDA_UPPER))
 
 
@@ -92,46 +93,63 @@ class Pose2D:
 
 
 class World:
-    """One pybullet client in DIRECT mode (TinyRenderer, no display, no GPU)."""
+    """One pybullet client in DIRECT mode (TinyRenderer, no display, no GPU).
+
+    The table and the arm are loaded once; each scene swaps in its board and letters, whose
+    visual shapes are cached, since parsing the arm's URDF and the glyph meshes anew cost
+    more than rendering a keyframe. What a frame shows depends only on the scene."""
 
     def __init__(self, image_size: int):
         self.image_size = image_size
         with _c_output_silenced():
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
-        self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
-        self.view = self.client.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)
-        self.projection = self.client.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)
+        c = self.client
+        c.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.view = c.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)
+        self.projection = c.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)
+        c.createMultiBody(0, -1, c.createVisualShape(c.GEOM_BOX, halfExtents=(0.7, 0.7, 0.02), rgbaColor=TABLE_RGBA),
+                          (0.45, 0.0, -0.02))
+        self.robot = c.loadURDF(PANDA_URDF, (0, 0, 0), useFixedBase=True)
+        length, depth, thick = BOARD_SIZE
+        self._board_shape = c.createVisualShape(c.GEOM_BOX, halfExtents=(length / 2, depth / 2, thick / 2),
+                                                rgbaColor=BOARD_RGBA)
+        # dividers between slots, painted on the board
+        self._divider_shape = c.createVisualShape(c.GEOM_BOX, halfExtents=(0.002, depth / 2 - 0.01, 0.0005),
+                                                  rgbaColor=SLOT_LINE_RGBA)
+        self._letter_shapes: dict[Obj, int] = {}
+        self._scene_bodies: list[int] = []
         self.letters: list[int] = []
 
     def close(self):
         self.client.disconnect()
 
     # --- building a scene -------------------------------------------------------------
-    def _box(self, half_extents, position, rgba, yaw=0.0) -> int:
-        c = self.client
-        visual = c.createVisualShape(c.GEOM_BOX, halfExtents=half_extents, rgbaColor=rgba)
-        return c.createMultiBody(0, -1, visual, position, c.getQuaternionFromEuler((0, 0, yaw)))
+    def _body(self, shape: int, position, yaw: float) -> int:
+        body = self.client.createMultiBody(0, -1, shape, position, self.client.getQuaternionFromEuler((0, 0, yaw)))
+        self._scene_bodies.append(body)
+        return body
+
+    def _letter_shape(self, obj: Obj) -> int:
+        if obj not in self._letter_shapes:
+            c = self.client
+            mesh = str(glyph_mesh_path(obj.letter, LETTER_HEIGHT, LETTER_THICKNESS))
+            self._letter_shapes[obj] = c.createVisualShape(c.GEOM_MESH, fileName=mesh, rgbaColor=(*RGB[obj.color], 1.0))
+        return self._letter_shapes[obj]
 
     def build(self, board: Pose2D, objects: list[tuple[Obj, Pose2D]]):
-        """A fresh scene: everything from the previous one is removed."""
-        c = self.client
-        c.resetSimulation()
-        self._box((0.7, 0.7, 0.02), (0.45, 0.0, -0.02), TABLE_RGBA)
+        """A fresh scene: the previous one's board and letters are removed, the arm goes home."""
+        for body in self._scene_bodies:
+            self.client.removeBody(body)
+        self._scene_bodies = []
         self.board = board
-        length, depth, thick = BOARD_SIZE
-        self._box((length / 2, depth / 2, thick / 2), (board.x, board.y, thick / 2), BOARD_RGBA, board.yaw)
-        for k in range(N_SLOTS + 1):  # dividers between slots, painted on the board
+        thick = BOARD_SIZE[2]
+        self._body(self._board_shape, (board.x, board.y, thick / 2), board.yaw)
+        for k in range(N_SLOTS + 1):
             along = (k - N_SLOTS / 2) * SLOT_PITCH
             x, y = board.x + along * math.cos(board.yaw), board.y + along * math.sin(board.yaw)
-            self._box((0.002, depth / 2 - 0.01, 0.0005), (x, y, thick + 0.0005), SLOT_LINE_RGBA, board.yaw)
-        self.robot = c.loadURDF(PANDA_URDF, (0, 0, 0), useFixedBase=True)
+            self._body(self._divider_shape, (x, y, thick + 0.0005), board.yaw)
         self.set_arm(PANDA_HOME)
-        self.letters = []
-        for obj, pose in objects:
-            mesh = str(glyph_mesh_path(obj.letter, LETTER_HEIGHT, LETTER_THICKNESS))
-            visual = c.createVisualShape(c.GEOM_MESH, fileName=mesh, rgbaColor=(*RGB[obj.color], 1.0))
-            body = c.createMultiBody(0, -1, visual, (pose.x, pose.y, 0.0), c.getQuaternionFromEuler((0, 0, pose.yaw)))
-            self.letters.append(body)
+        self.letters = [self._body(self._letter_shape(obj), (pose.x, pose.y, 0.0), pose.yaw) for obj, pose in objects]
 
     # --- the arm ----------------------------------------------------------------------
     def set_arm(self, joints):
@@ -155,6 +173,16 @@ class World:
             maxNumIterations=100, residualThreshold=1e-5,
         )
         self.set_arm(q[:PANDA_ARM_JOINTS])
+
+    def reach(self, position, yaw: float, tolerance: float = 1e-3) -> bool:
+        """Solve IK for the suction point at `position` (from home, no path) and go there;
+        False when the arm cannot get within `tolerance` metres of it."""
+        self.set_arm(PANDA_HOME)
+        for _ in range(_REACH_SOLVES):  # each solve starts where the last one ended
+            self.move_suction(position, yaw)
+            if np.linalg.norm(np.subtract(self.suction_pose()[0], position)) < tolerance:
+                return True
+        return False
 
     # --- letters ----------------------------------------------------------------------
     def letter_pose(self, index: int) -> tuple[tuple, tuple]:

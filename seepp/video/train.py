@@ -176,7 +176,7 @@ def epoch_order(seed: int, epoch: int, n: int) -> torch.Tensor:
 def sample_gif(model: torch.nn.Module, data: Sequences, vectors: StepVectors, path: Path, device, seed: int,
                n_videos: int = 2) -> None:
     """The first videos of `data` side by side: each one's ground truth, then a prior sample of it."""
-    from seepp.data.viz import side_by_side_gif
+    from seepp.data.viz import side_by_side_gif, step_captions
 
     picked = torch.arange(min(n_videos, len(data)))
     truth = to_float(data.frames[picked]).to(device)
@@ -188,7 +188,8 @@ def sample_gif(model: torch.nn.Module, data: Sequences, vectors: StepVectors, pa
     model.train(was_training)
     videos = [to_uint8(x) for pair in zip(truth, imagined) for x in pair]
     labels = [f"{name} {data.video_ids[i]}" for i in picked.tolist() for name in ("truth", "sample")]
-    side_by_side_gif(videos, labels, path)
+    first = data.videos[int(picked[0])]  # the captions follow the first video's plan
+    side_by_side_gif(videos, labels, path, captions=step_captions(first["task"], first["plan"], truth.shape[1]))
 
 
 def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, out_dir: Path, run=None,
