@@ -1,0 +1,206 @@
+"""The see-plan-predict-act loop (seepp.agent.spell) on real rendered scenes executed in pybullet."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from seepp.agent.spell import Outcome, act_in, spell, symbolic_check
+from seepp.core.grammar import COLORS, N_SLOTS, Obj, apply_action
+from seepp.core.policy import plan_actions, sample_order, valid_orders
+from seepp.sim.episode import run_episode
+from seepp.sim.scene import Scene, sample_scene
+
+from .conftest import REPO
+
+UNSEEN = frozenset("FJQX")
+
+
+class Reading:
+    """What a perfect OCR reads: the board and inventory the simulator recorded for a frame."""
+
+    def __init__(self, board, inventory=()):
+        self.board, self.inventory = tuple(board), tuple(inventory)
+        self.slot_confidence = (1.0,) * N_SLOTS
+
+    @property
+    def word(self):
+        return "".join(o.letter if o else "." for o in self.board)
+
+    def to_json(self):
+        return {"word": self.word}
+
+
+class TruthReader:
+    """Reads frames it has been told the simulator's state of (by their bytes)."""
+
+    def __init__(self):
+        self.known = {}
+
+    def tell(self, frame, reading):
+        self.known[frame.tobytes()] = reading
+
+    def read(self, frames):
+        return [self.known[frame.tobytes()] for frame in frames]
+
+
+class Plans:
+    """A planner handing out a fixed list of plans: the greedy one, then the sampled."""
+
+    def __init__(self, plans):
+        self.plans = plans
+
+    def plan(self, word, scene, n=1, seed=0, constrained=True):
+        return self.plans[:1] if n == 1 else self.plans[1:1 + n]
+
+
+def _scene(word, seed):
+    rng = np.random.default_rng(seed)
+    scene = sample_scene(word, COLORS, UNSEEN, rng)
+    return scene, plan_actions(scene.word_objects, sample_order(rng))
+
+
+def _plans(scene):
+    """A right plan, one in another order, one naming an object the scene lacks, one spelling the
+    word's letters in the wrong slots, and the right one again (a duplicate)."""
+    right = plan_actions(scene.word_objects, valid_orders()[0])
+    other = plan_actions(scene.word_objects, valid_orders()[-1])
+    absent = [c for c in COLORS if Obj(c, scene.word_objects[0].letter) not in {p.obj for p in scene.placements}][0]
+    wrong_color = plan_actions((Obj(absent, scene.word_objects[0].letter), *scene.word_objects[1:]), valid_orders()[0])
+    swapped = plan_actions(tuple(reversed(scene.word_objects)), valid_orders()[0])
+    return [right, other, wrong_color, swapped, right]
+
+
+def _still(frame, reader):
+    """The initial frame as all 5 keyframes (each with bytes of its own), read as an empty board."""
+    frames = np.repeat(frame[None], 5, axis=0).copy()
+    for k, f in enumerate(frames):
+        f[0, 0, 0] ^= k
+        reader.tell(f, Reading([None] * N_SLOTS))
+    return frames
+
+
+def _truth_imaginer(world, scene, reader):
+    """A video model that imagines exactly what pybullet does with the plan on the scene (nothing
+    moves when the plan names an object the scene lacks)."""
+
+    def imagine(frame, task, plan, seed):
+        if not {a.obj for a in plan} <= {p.obj for p in scene.placements}:
+            return _still(frame, reader)
+        board = [None] * N_SLOTS
+        for action in plan:
+            board = apply_action(board, action)
+        episode = run_episode(world, Scene(scene.word, tuple(board), scene.placements, scene.board), plan, 1,
+                              dense=False)
+        for state in episode.frames:
+            reader.tell(state.image, Reading(state.board))
+        return np.stack([state.image for state in episode.frames])
+
+    return imagine
+
+
+def _nothing_imaginer(reader):
+    """A video model that imagines nothing happening: the initial frame throughout."""
+    return lambda frame, task, plan, seed: _still(frame, reader)
+
+
+@pytest.fixture(scope="module")
+def scene_world():
+    from seepp.sim.world import World
+
+    world = World(64)
+    scene, _ = _scene("QUIZ", 3)
+    world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+    frame = world.render()
+    yield world, scene, frame
+    world.close()
+
+
+def test_imagining_the_truth_accepts_what_the_symbolic_check_accepts_and_the_act_succeeds(scene_world):
+    world, scene, frame = scene_world
+    reader = TruthReader()
+    reader.tell(frame, Reading([None] * N_SLOTS, [p.obj for p in scene.placements]))
+    plans = _plans(scene)
+    result = spell(scene.word, frame, reader, Plans(plans), _truth_imaginer(world, scene, reader), k=len(plans),
+                   act=act_in(world, scene))
+    assert result.seen == [p.obj for p in scene.placements]
+    assert len(result.candidates) == 4 and result.duplicates == 1  # the repeated plan is imagined once
+    assert [c.accepted for c in result.candidates] == [True, True, False, False]
+    assert [c.accepted for c in result.candidates] == [c.symbolic for c in result.candidates]
+    assert result.chosen == 0  # equal confidence: the first (greedy) one
+    assert result.outcome.executed and result.outcome.success and result.outcome.board == "QUIZ"
+    assert result.outcome.keyframes.shape == (5, 64, 64, 3)
+    summary = json.loads(json.dumps(result.to_json()))
+    assert summary["chosen"] == 0 and summary["outcome"] == {"executed": True, "board": "QUIZ", "success": True}
+    assert [p["imagined_boards"][-1] for p in summary["plans"]] == ["QUIZ", "QUIZ", "....", "ZIUQ"]
+
+
+def test_imagining_nothing_accepts_nothing_and_acts_on_nothing(scene_world):
+    world, scene, frame = scene_world
+    reader = TruthReader()
+    reader.tell(frame, Reading([None] * N_SLOTS, [p.obj for p in scene.placements]))
+    acted = []
+    result = spell(scene.word, frame, reader, Plans(_plans(scene)), _nothing_imaginer(reader), k=5,
+                   act=lambda plan: acted.append(plan) or Outcome(True, scene.word, True))
+    assert not any(c.accepted for c in result.candidates) and result.chosen is None
+    assert result.outcome is None and not acted
+
+
+def test_a_plan_naming_an_absent_object_is_not_executed(scene_world):
+    world, scene, frame = scene_world
+    wrong_color = _plans(scene)[2]
+    assert not symbolic_check(scene.word, wrong_color, [p.obj for p in scene.placements])
+    outcome = act_in(world, scene)(wrong_color)
+    assert not outcome.executed and not outcome.success and outcome.board is None
+
+
+@pytest.mark.parametrize("args, fragment", [  # the bad-argument cases that need no torch are in test_cli too
+    (["spell", "quiz", "--seed", "1", "--image", "x.png"], "give one of --seed N"),
+    (["spell", "quiz", "--seed", "1", "--k", "0"], "--k must be from 1 to 64"),
+    (["spell", "quiz", "--seed", "-2"], "--seed must be at least 0"),
+    (["spell", "quiz", "--image", "nowhere.png"], "no such file"),
+    (["spell", "QU1Z", "--seed", "1"], "not a 4-letter word"),
+    (["spell", "quiz", "--seed", "1", "--gif", "/proc/seepp/x.gif"], "cannot write into /proc/seepp"),
+])
+def test_spell_refuses_bad_arguments_in_one_line(tmp_path, args, fragment):
+    result = subprocess.run([sys.executable, "-m", "seepp.cli", *args], capture_output=True, text=True, cwd=tmp_path,
+                            timeout=120)
+    said = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(said) == 1 and fragment in said[0], result.stderr[-500:]
+
+
+@pytest.mark.slow
+def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, tiny_ocr, tmp_path):
+    """The command on tiny trained models (OCR, planner, CSM): the JSON says what was considered,
+    chosen and executed, the exit code says whether a plan was accepted, the GIF is written then."""
+    from dataclasses import replace
+
+    from seepp.core.params import PlannerParams, VideoParams
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.planner.train import train_planner
+    from seepp.video.conditioning import Conditioner
+    from seepp.video.data import read_sequences
+    from seepp.video.train import train_video
+
+    train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    train_planner(train, replace(PlannerParams.from_params(ci_params), epochs=2), tmp_path / "planner",
+                  show_progress=False)
+    params = replace(VideoParams.from_params({**ci_params, "model": "csm"}), epochs=1)
+    train_video(params, read_sequences(read_frames(ci_dataset), train, "keyframe"), Conditioner.build("csm", train),
+                tmp_path / "video", show_progress=False, resume_dir=tmp_path / "resume")
+    gif = tmp_path / "spell.gif"
+    result = subprocess.run([sys.executable, "-m", "seepp.cli", "spell", "Spell the word QUIZ", "--seed", "3",
+                             "--k", "3", "--json", "--gif", str(gif), "--model", str(tmp_path / "video"),
+                             "--planner", str(tmp_path / "planner"), "--ocr", str(tiny_ocr["dir"])],
+                            capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert result.returncode in (0, 1), result.stderr[-2000:]
+    summary = json.loads(result.stdout)
+    assert summary["task"] == "Spell the word QUIZ" and len(summary["seen"]) >= 1
+    assert 1 <= len(summary["plans"]) + summary["unparsed_plans"] + summary["duplicate_plans"] <= 3
+    for entry in summary["plans"]:
+        assert len(entry["imagined_boards"]) == 5
+        assert entry["accepted"] == (entry["imagined_boards"][-1] == "QUIZ")
+    assert (result.returncode == 0) == (summary["chosen"] is not None) == gif.is_file()
