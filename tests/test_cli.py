@@ -88,7 +88,7 @@ def test_render_manifest_show_end_to_end(tmp_path, tiny_params):
     image = Image.open(strip)
     assert image.width == 5 * 96 and image.height > 96
     gif = Image.open(strip.with_suffix(".gif"))
-    assert gif.n_frames == 1 + 4 * 2
+    assert gif.n_frames == 5  # tiny_params renders keyframes only, as the default profile does
 
     assert_one_clean_line(seepp("show", "v99999", "--manifests", str(manifests)), "no video 'v99999'")
     # one keyframe exported as stored, the frame `seepp read` and `plan --image` take

@@ -254,6 +254,7 @@ def test_gif_frames_are_captioned_with_the_instruction_under_way(dataset, tmp_pa
     captions = [image[96:] for image in images]
     actions = frames["action"].to_pylist()
     for a, b, action_a, action_b in zip(captions, captions[1:], actions, actions[1:]):
-        text_differs = ((a < 128).all(-1) != (b < 128).all(-1)).any()  # dark pixels: the text (each frame has its palette)
-        assert text_differs == (action_a != action_b)
+        # the text's dark pixels; each GIF frame has a palette of its own, so a few may differ anyway
+        text_differs = ((a < 96).all(-1) != (b < 96).all(-1)).mean() > 0.01
+        assert text_differs == (action_a != action_b), (action_a, action_b)
     assert (captions[0] < 128).any()  # text drawn
