@@ -327,7 +327,9 @@ def test_two_gloo_processes_train_as_one(ci_dataset, ci_params, tmp_path):
     assert [runs[n]["processes"] for n in (1, 2)] == [1, 2]
     assert runs[2]["history"][-1][0] == runs[1]["history"][-1][0]  # the same steps
     first_1, first_2 = runs[1]["history"][0][1], runs[2]["history"][0][1]
-    assert first_2 == pytest.approx(first_1, rel=1e-4)  # the same init, the same global batch
+    # the same init and global batch; each process normalizes its half batch with its own BatchNorm
+    # statistics, so even the first loss differs by more than float noise (1.5e-4 on the ci data)
+    assert first_2 == pytest.approx(first_1, rel=1e-3)
     last_1, last_2 = runs[1]["history"][-1][1], runs[2]["history"][-1][1]
     assert last_2 == pytest.approx(last_1, rel=0.02)  # apart only by BatchNorm statistics, kept per process
 
