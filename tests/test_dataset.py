@@ -207,9 +207,14 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     import sys
     import time
 
+    import copy
+
+    # more videos than the fixture's 8, so the render is still running a second after its first shard
+    params = copy.deepcopy(dataset["params"])
+    params["data"].update(n_videos=18, n_words=15)
     out = tmp_path / "raw"
     script = (f"import json; from seepp.data.render import render_dataset; "
-              f"render_dataset(json.loads({json.dumps(json.dumps(dataset['params']))}), {str(out)!r}, workers=2, "
+              f"render_dataset(json.loads({json.dumps(json.dumps(params))}), {str(out)!r}, workers=2, "
               "show_progress=False)")
     process = subprocess.Popen([sys.executable, "-c", script])
     deadline = time.time() + 240
@@ -218,8 +223,9 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
     delay = random.uniform(0, 1.0)  # a random point after the first shard: mid-episode, mid-shard or mid-write
     time.sleep(delay)
+    assert process.poll() is None, f"the render finished {delay:.2f} s after its first shard"
     with pytest.raises(SeeppError, match="another render is writing"):
-        render_dataset(dataset["params"], out, workers=1, show_progress=False)
+        render_dataset(params, out, workers=1, show_progress=False)
     workers = _children(process.pid)
     assert workers
     process.send_signal(signal.SIGKILL)
@@ -229,10 +235,11 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
         time.sleep(0.2)
     assert not any(_alive(w) for w in workers), "a worker outlived the render"
     assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
-    index = render_dataset(dataset["params"], out, workers=2, show_progress=False)
+    index = render_dataset(params, out, workers=2, show_progress=False)
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
-    assert index == dataset[2]["index"], f"killed {delay:.2f} s after the first shard"
-    assert sorted(os.listdir(out)) == sorted(os.listdir(dataset[2]["raw"]))
+    whole = render_dataset(params, tmp_path / "uninterrupted" / "raw", workers=1, show_progress=False)
+    assert index == whole, f"killed {delay:.2f} s after the first shard"
+    assert sorted(os.listdir(out)) == sorted(os.listdir(tmp_path / "uninterrupted" / "raw"))
 
 
 def test_gif_frames_are_captioned_with_the_instruction_under_way(dataset, tmp_path):
