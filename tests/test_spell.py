@@ -10,6 +10,7 @@ import pytest
 from seepp.agent.spell import Outcome, act_in, spell, symbolic_check
 from seepp.core.grammar import COLORS, N_SLOTS, Obj, apply_action
 from seepp.core.policy import plan_actions, sample_order, valid_orders
+from seepp.ocr.model import Reading as OcrReading
 from seepp.sim.episode import run_episode
 from seepp.sim.scene import Scene, sample_scene
 
@@ -18,19 +19,9 @@ from .conftest import REPO
 UNSEEN = frozenset("FJQX")
 
 
-class Reading:
+def Reading(board, inventory=()):
     """What a perfect OCR reads: the board and inventory the simulator recorded for a frame."""
-
-    def __init__(self, board, inventory=()):
-        self.board, self.inventory = tuple(board), tuple(inventory)
-        self.slot_confidence = (1.0,) * N_SLOTS
-
-    @property
-    def word(self):
-        return "".join(o.letter if o else "." for o in self.board)
-
-    def to_json(self):
-        return {"word": self.word}
+    return OcrReading(tuple(board), tuple(inventory), (1.0,) * N_SLOTS)
 
 
 class TruthReader:

@@ -83,17 +83,15 @@ def _start(word: str, seed: int | None, scene: str | None, image: Path | None, m
 
         return read_image_file(image), None
     if scene is not None:
-        from seepp.data.frames import decode_frame
-        from seepp.data.manifest import read_frames
+        from seepp.cli.use import scene_frames
         from seepp.evaluation.planner import scene_from_video
 
         video = video_row(scene, found(manifests, "--manifests"))
         if video["word"] != word:
             raise SeeppError(f"{scene}'s scene was laid out for {video['word']}, not {word}: its letters may not "
                              f"spell it; give --seed N for a fresh scene")
-        rows = read_frames(manifests, scene).to_pylist()
-        png = next(row["image_png"] for row in rows if row["keyframe_index"] == 0)
-        return decode_frame(png), scene_from_video(video)
+        frames, _ = scene_frames(video, manifests, "keyframe")
+        return frames[0], scene_from_video(video)
     from seepp.cli.use import fresh_scene
 
     return fresh_scene(word, seed)

@@ -132,7 +132,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     truth = None
     if scene is not None:
         video = video_row(scene, found(manifests, "--manifests"))
-        truth, objects = _scene_frames(video, manifests, predictor.mode)
+        truth, objects = scene_frames(video, manifests, predictor.mode)
         first = truth[0]
         if parse_task(video["task"]) != word:
             truth = None  # another word than the video's: no ground truth to show
@@ -164,7 +164,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
                + (f"; PNGs in {frames}" if frames is not None else ""))
 
 
-def _scene_frames(video: dict, manifests: Path, mode: str):
+def scene_frames(video: dict, manifests: Path, mode: str):
     """A dataset video's frames in the model's mode ([T, 64, 64, 3] uint8) and its objects."""
     from seepp.data.manifest import read_frames, video_objects
     from seepp.video.data import read_sequences
