@@ -37,8 +37,9 @@ def test_planner_sequence_round_trips():
     actions = [Action(f, slot=3), Action(r, side="left", reference=f), Action(o, side="left", reference=r),
                Action(c, side="left", reference=o)]
     text = g.planner_sequence("CORF", actions)
-    assert text.startswith("Spell the word CORF [SEP] Pick and place [ARG1] purple F [ARG2] rightmost quarter "
-                           "[CSEP] Pick and place [ARG1] green R [ARG2] left of purple F [CSEP]")
+    # letter first, then its color (see grammar.SEP's note)
+    assert text.startswith("Spell the word CORF [SEP] Pick and place [ARG1] F purple [ARG2] rightmost quarter "
+                           "[CSEP] Pick and place [ARG1] R green [ARG2] left of F purple [CSEP]")
     assert text.endswith("[EOS]")
     assert g.parse_planner_sequence(text + " trailing tokens") == ("CORF", actions)
 
@@ -88,6 +89,6 @@ def test_unexecutable_plans_are_rejected(plan):
 def test_scene_aware_prompt_lists_the_objects_sorted_and_parses_back():
     scene = [Obj("red", "M"), Obj("blue", "A"), Obj("green", "Q"), Obj("red", "A")]
     prompt = g.planner_prompt("MAMA", scene)
-    assert prompt == "Spell the word MAMA [SCENE] blue A red A red M green Q [SEP]"
+    assert prompt == "Spell the word MAMA [SCENE] A blue A red M red Q green [SEP]"
     actions = [Action(Obj("red", "M"), slot=0)]
     assert g.parse_planner_sequence(g.planner_sequence("MAMA", actions, scene)) == ("MAMA", actions)

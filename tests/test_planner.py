@@ -62,7 +62,7 @@ def test_recoloring_permutes_colors_consistently():
     for text in texts:
         word, actions = parse_planner_sequence(text)
         scene = text.split("[SCENE]")[1].split("[SEP]")[0].split()
-        objects = {Obj(scene[i], scene[i + 1]) for i in range(0, len(scene), 2)}
+        objects = {Obj(scene[i + 1], scene[i]) for i in range(0, len(scene), 2)}  # "F purple": letter, color
         assert word == video["word"] and is_valid(word, actions)
         assert all(a.obj in objects for a in actions)  # the plan names the recolored scene's objects
 
@@ -72,8 +72,8 @@ def test_tokenizer_spells_words_and_knows_every_letter():
     from seepp.planner.train import train_tokenizer
 
     tokenizer = train_tokenizer(training_texts(synthetic_videos(3), scene_aware=False, augment_orders=False))
-    assert tokenizer.tokenize("Spell the word MATE [SEP] Pick and place [ARG1] purple F") == [
-        "Spell", "the", "word", "M", "A", "T", "E", "[SEP]", "Pick", "and", "place", "[ARG1]", "purple", "F"]
+    assert tokenizer.tokenize("Spell the word MATE [SEP] Pick and place [ARG1] F purple") == [
+        "Spell", "the", "word", "M", "A", "T", "E", "[SEP]", "Pick", "and", "place", "[ARG1]", "F", "purple"]
     vocabulary = tokenizer.get_vocab()
     assert all(letter in vocabulary for letter in "ABCDEFGHIJKLMNOPQRSTUVWXYZ")
     assert not any("]" in token and not token.startswith("[") for token in vocabulary)

@@ -25,7 +25,11 @@ VERB = "pick_place"
 BOARD = "board"
 
 # Planner serialization (DESIGN.md, after the paper). [SCENE] starts the scene-aware
-# planner's inventory of the scene's objects, between the task and [SEP].
+# planner's inventory of the scene's objects, between the task and [SEP]. One change from
+# the paper: an object is written letter first ("F purple", the paper's "purple F"). A causal
+# language model writes left to right, so with the color first it must name the color of a
+# letter it has not written yet; letter first, the color is a copy of what follows the same
+# letter in the scene (or in an earlier step), which a small model learns (an induction lookup).
 SEP, ARG1, ARG2, CSEP, EOS, SCENE = "[SEP]", "[ARG1]", "[ARG2]", "[CSEP]", "[EOS]", "[SCENE]"
 SPECIAL_TOKENS = (SEP, ARG1, ARG2, CSEP, EOS, SCENE)
 
@@ -40,11 +44,11 @@ _LATER_RE = re.compile(
     rf"(?P<ref_color>{_COLOR}) (?P<ref_letter>[A-Z])"
 )
 _PLANNER_FIRST_RE = re.compile(
-    rf"Pick and place {re.escape(ARG1)} (?P<color>{_COLOR}) (?P<letter>[A-Z]) {re.escape(ARG2)} (?P<slot>{_SLOT})"
+    rf"Pick and place {re.escape(ARG1)} (?P<letter>[A-Z]) (?P<color>{_COLOR}) {re.escape(ARG2)} (?P<slot>{_SLOT})"
 )
 _PLANNER_LATER_RE = re.compile(
-    rf"Pick and place {re.escape(ARG1)} (?P<color>{_COLOR}) (?P<letter>[A-Z]) {re.escape(ARG2)} "
-    rf"(?P<side>left|right) of (?P<ref_color>{_COLOR}) (?P<ref_letter>[A-Z])"
+    rf"Pick and place {re.escape(ARG1)} (?P<letter>[A-Z]) (?P<color>{_COLOR}) {re.escape(ARG2)} "
+    rf"(?P<side>left|right) of (?P<ref_letter>[A-Z]) (?P<ref_color>{_COLOR})"
 )
 
 
@@ -93,6 +97,11 @@ class Obj:
     def text(self) -> str:
         return f"the {self.color} {self.letter}"
 
+    @property
+    def planner_text(self) -> str:
+        """The planner's serialization, letter first ("F purple"; see the note at SEP)."""
+        return f"{self.letter} {self.color}"
+
 
 @dataclass(frozen=True)
 class CSMLabel:
@@ -138,8 +147,8 @@ class Action:
     @property
     def planner_text(self) -> str:
         if self.slot is not None:
-            return f"Pick and place {ARG1} {self.obj.concept} {ARG2} {SLOTS[self.slot]}"
-        return f"Pick and place {ARG1} {self.obj.concept} {ARG2} {self.side} of {self.reference.concept}"
+            return f"Pick and place {ARG1} {self.obj.planner_text} {ARG2} {SLOTS[self.slot]}"
+        return f"Pick and place {ARG1} {self.obj.planner_text} {ARG2} {self.side} of {self.reference.planner_text}"
 
 
 def _action_from_match(match: re.Match) -> Action:
@@ -164,7 +173,7 @@ def planner_prompt(word: str, scene: list[Obj] | None = None) -> str:
     objects (sorted, so their order says nothing about the word)."""
     prompt = task_text(word)
     if scene is not None:
-        prompt += f" {SCENE} " + " ".join(obj.concept for obj in sorted(scene, key=lambda o: (o.letter, o.color)))
+        prompt += f" {SCENE} " + " ".join(obj.planner_text for obj in sorted(scene, key=lambda o: (o.letter, o.color)))
     return f"{prompt} {SEP}"
 
 

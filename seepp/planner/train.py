@@ -27,7 +27,7 @@ from seepp.planner.corpus import training_texts
 from seepp.planner.decoding import PAD, UNK, quiet_transformers
 
 # A capital letter not touching a lower-case one: the letters of "MATE", the "F" of
-# "purple F", but not the "P" of "Pick".
+# "F purple", but not the "P" of "Pick".
 _CAPITAL_ALONE = r"(?<![a-z])[A-Z](?![a-z])"
 
 
