@@ -7,8 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from seepp.agent.spell import Outcome, act_in, spell, symbolic_check
-from seepp.core.grammar import COLORS, N_SLOTS, Obj, apply_action
+from seepp.agent.spell import act_in, spell, symbolic_check
+from seepp.core.grammar import COLORS, N_SLOTS, Obj, apply_action, board_word
+from seepp.evaluation.planner import Execution
 from seepp.core.policy import plan_actions, sample_order, valid_orders
 from seepp.ocr.model import Reading as OcrReading
 from seepp.sim.episode import run_episode
@@ -65,19 +66,23 @@ def _plans(scene):
 
 
 def _still(frame, reader):
-    """The initial frame as all 5 keyframes (each with bytes of its own), read as an empty board."""
+    """The initial frame as all 5 keyframes (each with bytes of its own, none the initial frame's, whose
+    reading lists the scene), read as an empty board."""
     frames = np.repeat(frame[None], 5, axis=0).copy()
     for k, f in enumerate(frames):
-        f[0, 0, 0] ^= k
+        f[0, 0, 0] ^= k + 1
         reader.tell(f, Reading([None] * N_SLOTS))
     return frames
 
 
 def _truth_imaginer(world, scene, reader):
-    """A video model that imagines exactly what pybullet does with the plan on the scene (nothing
+    """A video model that imagines exactly what pybullet does with each plan on the scene (nothing
     moves when the plan names an object the scene lacks)."""
 
-    def imagine(frame, task, plan, seed):
+    def imagine(frame, task, plans, seed):
+        return np.stack([imagine_one(frame, plan) for plan in plans])
+
+    def imagine_one(frame, plan):
         if not {a.obj for a in plan} <= {p.obj for p in scene.placements}:
             return _still(frame, reader)
         board = [None] * N_SLOTS
@@ -85,8 +90,8 @@ def _truth_imaginer(world, scene, reader):
             board = apply_action(board, action)
         episode = run_episode(world, Scene(scene.word, tuple(board), scene.placements, scene.board), plan, 1,
                               dense=False)
-        for state in episode.frames:
-            reader.tell(state.image, Reading(state.board))
+        for state in episode.frames:  # what a perfect OCR reads: the board, and the objects still off it
+            reader.tell(state.image, Reading(state.board, [p.obj for p in scene.placements if p.obj not in state.board]))
         return np.stack([state.image for state in episode.frames])
 
     return imagine
@@ -94,7 +99,7 @@ def _truth_imaginer(world, scene, reader):
 
 def _nothing_imaginer(reader):
     """A video model that imagines nothing happening: the initial frame throughout."""
-    return lambda frame, task, plan, seed: _still(frame, reader)
+    return lambda frame, task, plans, seed: np.stack([_still(frame, reader) for _ in plans])
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +126,7 @@ def test_imagining_the_truth_accepts_what_the_symbolic_check_accepts_and_the_act
     assert [c.accepted for c in result.candidates] == [True, True, False, False]
     assert [c.accepted for c in result.candidates] == [c.symbolic for c in result.candidates]
     assert result.chosen == 0  # equal confidence: the first (greedy) one
-    assert result.outcome.executed and result.outcome.success and result.outcome.board == "QUIZ"
+    assert result.outcome.executed and result.success and board_word(list(result.outcome.board)) == "QUIZ"
     assert result.outcome.keyframes.shape == (5, 64, 64, 3)
     summary = json.loads(json.dumps(result.to_json()))
     assert summary["chosen"] == 0 and summary["outcome"] == {"executed": True, "board": "QUIZ", "success": True}
@@ -134,7 +139,7 @@ def test_imagining_nothing_accepts_nothing_and_acts_on_nothing(scene_world):
     reader.tell(frame, Reading([None] * N_SLOTS, [p.obj for p in scene.placements]))
     acted = []
     result = spell(scene.word, frame, reader, Plans(_plans(scene)), _nothing_imaginer(reader), k=5,
-                   act=lambda plan: acted.append(plan) or Outcome(True, scene.word, True))
+                   act=lambda plan: acted.append(plan) or Execution(True, tuple(scene.word_objects)))
     assert not any(c.accepted for c in result.candidates) and result.chosen is None
     assert result.outcome is None and not acted
 
@@ -144,7 +149,65 @@ def test_a_plan_naming_an_absent_object_is_not_executed(scene_world):
     wrong_color = _plans(scene)[2]
     assert not symbolic_check(scene.word, wrong_color, [p.obj for p in scene.placements])
     outcome = act_in(world, scene)(wrong_color)
-    assert not outcome.executed and not outcome.success and outcome.board is None
+    assert not outcome.executed and not outcome.spells(scene.word) and outcome.board is None
+
+
+class PlansFor:
+    """A scene-aware planner handing out a fixed list of plans per word: the greedy one, then the sampled."""
+
+    scene_aware = True
+
+    def __init__(self, plans_of_word):
+        self.plans_of_word = plans_of_word
+
+    def plan(self, word, scene, n=1, seed=0, constrained=True):
+        return Plans(self.plans_of_word[word]).plan(word, scene, n, seed, constrained)
+
+
+def _stage_inputs(ci_dataset, reader):
+    """Two of the ci dataset's test videos (different words), their initial frames told to `reader` as
+    showing their own objects, and per word the plans: wrong slots, an absent color, right, right in another order."""
+    from seepp.data.manifest import read_frames, read_videos, video_objects
+    from seepp.data.splits import train_test
+    from seepp.evaluation.planner import scene_from_video
+    from seepp.video.data import read_sequences
+
+    _, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    test = [v for i, v in enumerate(test) if v["word"] not in {w["word"] for w in test[:i]}][:2]
+    frames = [video[0].permute(1, 2, 0).numpy() for video in read_sequences(read_frames(ci_dataset), test,
+                                                                            "keyframe").frames]
+    scenes = {v["word"]: scene_from_video(v) for v in test}
+    for video, frame in zip(test, frames):
+        reader.tell(frame, Reading([None] * N_SLOTS, video_objects(video)))
+    plans = {word: [_plans(scene)[i] for i in (3, 2, 0, 1)] for word, scene in scenes.items()}
+    return test, frames, scenes, PlansFor(plans)
+
+
+def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_dataset, scene_world):
+    """Plans: wrong slots (the greedy one), an absent color, right, right in another order. With a model
+    imagining the truth, the checks at K = 2 find nothing and at K = 4 the right plan, which pybullet
+    spells; the imagined boards are the executed ones. With a model imagining nothing, nothing is accepted."""
+    from seepp.agent.evaluate import evaluate_spelling
+
+    world = scene_world[0]
+    reader = TruthReader()
+    test, frames, scenes, planner = _stage_inputs(ci_dataset, reader)
+
+    def truth(frame, task, plans, seed):
+        return _truth_imaginer(world, scenes[task.split()[-1]], reader)(frame, task, plans, seed)
+
+    metrics = evaluate_spelling(planner, reader, truth, world, test, frames, k=4, checks=(2, 4), seed=0)
+    rates = {way: scores["successes"] for way, scores in metrics["success"].items()}
+    assert rates == {"free_plan": 0, "symbolic_k2": 0, "imagined_k2": 0, "any_valid_k2": 0,
+                     "symbolic_k4": 2, "imagined_k4": 2, "any_valid_k4": 2}
+    assert metrics["success"]["free_plan"]["executed"] == 2  # executed, but the letters are in the wrong slots
+    assert metrics["fidelity"]["plans"] == 4 and metrics["fidelity"]["board"] == 100.0  # greedy and right, 2 scenes
+    assert metrics["plans"] == {**metrics["plans"], "distinct_per_video": 4, "unparsed": 0, "duplicates": 0}
+
+    blind = evaluate_spelling(planner, reader, _nothing_imaginer(reader), world, test, frames, k=4, checks=(4,),
+                              seed=0)
+    assert blind["success"]["imagined_k4"]["successes"] == 0 and blind["success"]["symbolic_k4"]["successes"] == 2
+    assert blind["fidelity"]["board_matches"] == 0
 
 
 @pytest.mark.parametrize("args, fragment", [  # the bad-argument cases that need no torch are in test_cli too

@@ -20,13 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, Action, GrammarError, Obj, apply_action, board_word, task_text
-from seepp.evaluation.planner import ground, is_valid
-from seepp.sim.episode import EpisodeFailed, run_episode
+from seepp.core.grammar import N_KEYFRAMES, Action, Obj, board_word, task_text
+from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid
 from seepp.sim.scene import Scene
 
-# imagine(initial frame [64, 64, 3] uint8, task, plan, seed) -> the 5 imagined keyframes [5, 64, 64, 3]
-Imagine = Callable[[np.ndarray, str, list[Action], int], np.ndarray]
+# imagine(initial frame [64, 64, 3] uint8, task, plans, seed) -> each plan's 5 imagined keyframes [P, 5, 64, 64, 3]
+Imagine = Callable[[np.ndarray, str, list[list[Action]], int], np.ndarray]
+Act = Callable[[list[Action]], Execution]
 
 
 @dataclass
@@ -52,24 +52,19 @@ class Candidate:
 
 
 @dataclass
-class Outcome:
-    """The chosen plan executed in pybullet."""
-
-    executed: bool  # False: the plan names an object the scene lacks, or does not give a whole board
-    board: str | None  # pybullet's final board ("." an empty slot); None: not the planned one, or not executed
-    success: bool
-    keyframes: np.ndarray | None = None  # [5, H, W, 3] uint8 rendered, when executed
-
-
-@dataclass
 class Spelling:
     task: str
+    word: str
     seen: list[Obj]  # what the OCR listed in the initial frame
     candidates: list[Candidate]
     chosen: int | None  # index into candidates
-    outcome: Outcome | None = None  # None: no plan accepted, or no scene to act in
+    outcome: Execution | None = None  # None: no plan accepted, or no scene to act in
     unparsed: int = 0  # sampled plans that did not parse
     duplicates: int = 0  # sampled plans equal to one already considered
+
+    @property
+    def success(self) -> bool:
+        return self.outcome is not None and self.outcome.spells(self.word)
 
     def to_json(self) -> dict:
         out = {"task": self.task, "seen": [o.text for o in self.seen], "unparsed_plans": self.unparsed,
@@ -79,21 +74,27 @@ class Spelling:
                    "accepted": c.accepted, "symbolic_check": c.symbolic} for c in self.candidates],
                "chosen": self.chosen}
         if self.outcome is not None:
-            out["outcome"] = {"executed": self.outcome.executed, "board": self.outcome.board,
-                              "success": self.outcome.success}
+            board = self.outcome.board
+            out["outcome"] = {"executed": self.outcome.executed, "board": board_word(list(board)) if board else None,
+                              "success": self.success}
         return out
 
 
-def candidate_plans(planner, word: str, seen: list[Obj], k: int, seed: int) -> tuple[list[list[Action]], int, int]:
-    """The greedy free plan, then k - 1 sampled ones; -> (distinct parsed plans, unparsed, duplicates)."""
+def sampled_plans(planner, word: str, seen: list[Obj], k: int, seed: int) -> list[list[Action] | None]:
+    """The greedy free plan, then k - 1 sampled ones, in that order (None: did not parse)."""
     plans = planner.plan(word, seen, 1, seed, constrained=False)
     if k > 1:
         plans += planner.plan(word, seen, k - 1, seed, constrained=False)
+    return plans
+
+
+def distinct_plans(plans: list[list[Action] | None]) -> tuple[list[list[Action]], int, int]:
+    """-> (the parsed plans, each once, in order; how many did not parse; how many repeated one before)."""
     distinct, unparsed, duplicates = [], 0, 0
     for plan in plans:
         if plan is None:
             unparsed += 1
-        elif any(plan == other for other in distinct):
+        elif plan in distinct:
             duplicates += 1
         else:
             distinct.append(plan)
@@ -104,54 +105,47 @@ def symbolic_check(word: str, plan: list[Action], seen: list[Obj]) -> bool:
     return is_valid(word, plan) and ground(plan, seen, by_color=True) is not None
 
 
+def imagined_candidates(word: str, frame: np.ndarray, plans: list[list[Action]], seen: list[Obj], reader,
+                        imagine: Imagine, seed: int) -> list[Candidate]:
+    """Each plan imagined from `frame` and its imagined keyframes read by the OCR (one call each)."""
+    if not plans:
+        return []
+    imagined = imagine(frame, task_text(word), plans, seed)
+    readings = reader.read(imagined.reshape(-1, *imagined.shape[2:]))
+    return [Candidate(word, plan, imagined[i], readings[i * N_KEYFRAMES:(i + 1) * N_KEYFRAMES],
+                      symbolic_check(word, plan, seen)) for i, plan in enumerate(plans)]
+
+
+def best_accepted(candidates: list[Candidate]) -> int | None:
+    """The accepted candidate the OCR is most confident in (the first of equals), or None."""
+    ranked = sorted((c.confidence, -i) for i, c in enumerate(candidates) if c.accepted)
+    return -ranked[-1][1] if ranked else None
+
+
 def spell(word: str, frame: np.ndarray, reader, planner, imagine: Imagine, k: int = 8, seed: int = 0,
-          act: Callable[[list[Action]], Outcome] | None = None) -> Spelling:
+          act: Act | None = None) -> Spelling:
     """The loop on one initial frame [64, 64, 3] uint8; `act` executes the chosen plan (None: no
     scene to act in)."""
-    task = task_text(word)
     seen = list(reader.read(frame[None])[0].inventory)
-    plans, unparsed, duplicates = candidate_plans(planner, word, seen, k, seed)
-    candidates = []
-    for i, plan in enumerate(plans):
-        keyframes = imagine(frame, task, plan, seed + i)
-        candidates.append(Candidate(word, plan, keyframes, reader.read(keyframes), symbolic_check(word, plan, seen)))
-    ranked = sorted((c.confidence, -i) for i, c in enumerate(candidates) if c.accepted)
-    chosen = -ranked[-1][1] if ranked else None
+    plans, unparsed, duplicates = distinct_plans(sampled_plans(planner, word, seen, k, seed))
+    candidates = imagined_candidates(word, frame, plans, seen, reader, imagine, seed)
+    chosen = best_accepted(candidates)
     outcome = act(candidates[chosen].plan) if chosen is not None and act is not None else None
-    return Spelling(task, seen, candidates, chosen, outcome, unparsed, duplicates)
+    return Spelling(task_text(word), word, seen, candidates, chosen, outcome, unparsed, duplicates)
 
 
-def act_in(world, scene: Scene) -> Callable[[list[Action]], Outcome]:
-    """Execution of a plan by the scripted policy on `scene` in `world` (pybullet)."""
-
-    def act(plan: list[Action]) -> Outcome:
-        grounded = ground(plan, [p.obj for p in scene.placements], by_color=True)
-        if grounded is None:
-            return Outcome(False, None, False)
-        board: list[Obj | None] = [None] * N_SLOTS
-        try:
-            for action in grounded:
-                board = apply_action(board, action)
-        except GrammarError:
-            return Outcome(False, None, False)
-        planned = Scene(scene.word, tuple(board), scene.placements, scene.board)
-        try:  # the episode checks pybullet's final board against the planned one
-            episode = run_episode(world, planned, grounded, 1, dense=False)
-        except EpisodeFailed:  # pybullet's board is not the planned one
-            return Outcome(True, None, False)
-        final = board_word(episode.frames[-1].board)
-        return Outcome(True, final, final == scene.word,
-                       np.stack([f.image for f in episode.frames[:N_KEYFRAMES]]))
-
-    return act
+def act_in(world, scene: Scene) -> Act:
+    """Execution of a plan by the scripted policy on `scene` in `world` (pybullet), objects matched
+    by letter and color."""
+    return lambda plan: execute_in_simulator(world, scene, plan, by_color=True)
 
 
 def predictor_imagine(predictor) -> Imagine:
-    """A trained video model as the loop's `imagine`: one sample from the prior, its keyframes."""
-    from seepp.video.imagine import imagine
+    """A trained video model as the loop's `imagine`: one sample from the prior per plan, its keyframes."""
+    from seepp.video.imagine import imagine_plans
 
-    def run(frame: np.ndarray, task: str, plan: list[Action], seed: int) -> np.ndarray:
-        frames = imagine(predictor, frame, task, plan, 1, seed)[0]
-        return frames[[k * predictor.steps_per_action for k in range(N_KEYFRAMES)]]
+    def run(frame: np.ndarray, task: str, plans: list[list[Action]], seed: int) -> np.ndarray:
+        frames = imagine_plans(predictor, frame, task, plans, seed)
+        return frames[:, [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]]
 
     return run

@@ -110,6 +110,8 @@ def _write_gif(result, gif: Path) -> None:
 
 
 def _print(result, gif: Path) -> None:
+    from seepp.core.grammar import board_word
+
     typer.echo(f"{result.task}: the OCR sees {', '.join(o.text for o in result.seen)}")
     for i, candidate in enumerate(result.candidates):
         mark = "accepted" if candidate.accepted else "rejected"
@@ -127,6 +129,6 @@ def _print(result, gif: Path) -> None:
     elif not outcome.executed:
         typer.echo("executed: no (the plan names an object the scene lacks)")
     else:
-        typer.echo(f"executed in pybullet: the board reads {outcome.board or 'otherwise than planned'}: "
-                   f"{'success' if outcome.success else 'failure'}")
+        board = board_word(list(outcome.board)) if outcome.board else "two letters in one slot"
+        typer.echo(f"executed in pybullet: the board reads {board}: {'success' if result.success else 'failure'}")
     typer.echo(f"{gif}")

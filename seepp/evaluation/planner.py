@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from seepp.core.grammar import N_SLOTS, Action, GrammarError, Obj, apply_action, board_word
+from dataclasses import dataclass
+
+import numpy as np
+
+from seepp.core.grammar import N_SLOTS, Action, GrammarError, Obj, apply_action, board_word, execute_plan, parse_action
 from seepp.core.numbers import percent
 from seepp.sim.episode import EpisodeFailed, run_episode
 from seepp.sim.scene import Placement, Scene
@@ -34,7 +38,7 @@ def scene_from_video(video: dict) -> Scene:
     placements = tuple(Placement(Obj(o["color"], o["letter"]), Pose2D(o["x"], o["y"], o["yaw"]))
                        for o in video["objects"])
     pose = video["board_pose"]
-    word_objects = tuple(Obj(*c["object"].split()) for c in video["plan_csm"])
+    word_objects = tuple(execute_plan([parse_action(text) for text in video["plan"]]))  # in board order
     return Scene(video["word"], word_objects, placements, Pose2D(pose["x"], pose["y"], pose["yaw"]))
 
 
@@ -56,24 +60,44 @@ def ground(actions: list[Action], scene: list[Obj], by_color: bool) -> list[Acti
     return grounded
 
 
-def spells_in_simulator(world: World, scene: Scene, actions: list[Action], by_color: bool) -> bool:
-    """Execute the plan with the scripted policy on the scene; does the board spell the word?"""
+@dataclass
+class Execution:
+    """A plan executed by the scripted policy in pybullet."""
+
+    executed: bool  # False: the plan names an object the scene lacks, or a step that cannot be done
+    board: tuple[Obj | None, ...] | None  # pybullet's final board; None: not executed, or two letters in a slot
+    keyframes: np.ndarray | None = None  # [5, H, W, 3] uint8 rendered, when executed
+
+    def spells(self, word: str) -> bool:
+        return self.board is not None and board_word(list(self.board)) == word
+
+
+def execute_in_simulator(world: World, scene: Scene, actions: list[Action], by_color: bool,
+                         word: str | None = None) -> Execution:
+    """Ground the plan on the scene's objects (see `ground`) and execute it with the scripted policy;
+    with `word`, a plan whose own board does not spell it is not simulated (it cannot succeed)."""
     grounded = ground(actions, [p.obj for p in scene.placements], by_color)
     if grounded is None:
-        return False
+        return Execution(False, None)
     board: list[Obj | None] = [None] * N_SLOTS
     try:
         for action in grounded:
             board = apply_action(board, action)
     except GrammarError:
-        return False
-    if None in board or board_word(board) != scene.word:
-        return False
-    try:  # run_episode checks pybullet's final board against `board`
-        run_episode(world, Scene(scene.word, tuple(board), scene.placements, scene.board), grounded, 1, dense=False)
-    except EpisodeFailed:
-        return False
-    return True
+        return Execution(False, None)
+    if word is not None and (None in board or board_word(board) != word):
+        return Execution(False, None)
+    try:
+        episode = run_episode(world, Scene(scene.word, tuple(board), scene.placements, scene.board), grounded, 1,
+                              dense=False, check=False)
+    except EpisodeFailed:  # pybullet put two letters in one slot: no board to read
+        return Execution(True, None)
+    return Execution(True, tuple(episode.frames[-1].board), np.stack([f.image for f in episode.frames]))
+
+
+def spells_in_simulator(world: World, scene: Scene, actions: list[Action], by_color: bool) -> bool:
+    """Execute the plan with the scripted policy on the scene; does pybullet's board spell the word?"""
+    return execute_in_simulator(world, scene, actions, by_color, word=scene.word).spells(scene.word)
 
 
 def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos: list[dict],

@@ -141,11 +141,13 @@ def _action_geometry(world: World, scene: Scene, symbolic: list[Obj | None], act
 
 
 def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_action: int,
-                dense: bool = True) -> Episode:
+                dense: bool = True, check: bool = True) -> Episode:
     """Execute `actions` in `scene`. Dense: the arm follows its path, frames_per_action frames
     per action, the last being the keyframe. Otherwise only the 5 keyframes, which show the arm
     at home: each action is solved where a keyframe depends on it (IK at the grasp and the
-    release, the letter carried rigidly from one to the other) and no path is traced."""
+    release, the letter carried rigidly from one to the other) and no path is traced. With
+    `check`, EpisodeFailed unless pybullet's final board is the scene's word objects; without,
+    the episode as it went (its last frame's board is pybullet's)."""
     world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
     home_pos, home_orn = world.suction_pose()
     home_pos, home_yaw = np.array(home_pos), _yaw_of(world, home_orn)
@@ -166,7 +168,7 @@ def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_ac
             _jump(world, letter, grasp, place, board_area)
             frames.append(Frame(world.render(), k, k + 1, board_state(world, scene)))
     final = frames[-1].board
-    if final != list(scene.word_objects):
+    if check and final != list(scene.word_objects):
         raise EpisodeFailed(f"board reads {board_word(final)!r}, not {scene.word!r}")
     return Episode(scene, actions, frames)
 

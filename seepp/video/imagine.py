@@ -74,18 +74,23 @@ def imagine(predictor: VideoPredictor, initial_frame: np.ndarray, task: str, pla
     dense mode). z comes from the learned prior; each predicted frame is fed back."""
     if n_samples < 1:
         raise SeeppError(f"n_samples must be at least 1, got {n_samples}")
-    if predictor.needs_plan and not plan:
+    return imagine_plans(predictor, initial_frame, task, [plan] * n_samples, seed)
+
+
+def imagine_plans(predictor: VideoPredictor, initial_frame: np.ndarray, task: str,
+                  plans: list[list[Action] | None], seed: int = 0) -> np.ndarray:
+    """One sample along each plan, all from the same initial frame, in one batch ->
+    [len(plans), steps + 1, 64, 64, 3] uint8 (see `imagine`; the plans must have as many steps)."""
+    if predictor.needs_plan and not all(plans):
         raise SeeppError(f"{predictor.kind} imagines along a plan: give it one")
-    n_actions = len(plan) if plan else WORD_LENGTH
-    labels = [action.csm for action in plan for _ in range(predictor.steps_per_action)] if plan else \
-        [None] * (n_actions * predictor.steps_per_action)
-    vectors = predictor.conditioner.vectors(predictor.conditioner.texts(task, labels)) \
-        if predictor.conditioner.encoder is not None else None
-    device = predictor.device
+    labels = [[action.csm for action in plan for _ in range(predictor.steps_per_action)] if plan else
+              [None] * (WORD_LENGTH * predictor.steps_per_action) for plan in plans]
+    if len({len(video) for video in labels}) != 1:
+        raise SeeppError("plans imagined together must have as many steps")
+    conditioner, device = predictor.conditioner, predictor.device
+    vectors = torch.stack([conditioner.vectors(conditioner.texts(task, video)) for video in labels]).to(device) \
+        if conditioner.encoder is not None else None
     first = to_float(torch.from_numpy(np.ascontiguousarray(initial_frame)).permute(2, 0, 1)[None]).to(device)
-    first = first.expand(n_samples, -1, -1, -1)
-    if vectors is not None:
-        vectors = vectors[None].expand(n_samples, -1, -1, -1).to(device)
+    first = first.expand(len(plans), -1, -1, -1)
     generator = torch.Generator(device=device).manual_seed(seed)
-    frames = rollout(predictor.model, first, vectors, [labels] * n_samples, generator)
-    return to_uint8(frames)
+    return to_uint8(rollout(predictor.model, first, vectors, labels, generator))
