@@ -162,6 +162,20 @@ def test_the_default_and_paper_profiles_have_the_papers_split_sizes(default_para
                      ("unseen", "train"): (4655, 2987), ("unseen", "test"): (499, 381)}
 
 
+def test_the_random_split_of_one_video_per_word_puts_whole_words_on_the_test_side(default_params):
+    """No word has a video to spare for training: every test word is a test-only word, at the sizes asked."""
+    import dataclasses
+
+    from seepp.core.params import DataParams
+    from seepp.data.manifest import random_split
+
+    data = dataclasses.replace(DataParams.from_params(default_params), n_videos=200, n_words=200)
+    words = [f"W{i:03d}" for i in range(200)]
+    sides = random_split(words, data)
+    assert sides.count("test") == round(200 * data.random_test_fraction) == 18
+    assert not {w for w, s in zip(words, sides) if s == "test"} & {w for w, s in zip(words, sides) if s == "train"}
+
+
 def test_a_keyframe_only_render_stores_the_five_keyframes(tiny_params, tmp_path):
     """render.dense false (the default): each video is its 5 keyframes, the last spelling the word."""
     assert tiny_params["render"]["dense"] is False

@@ -80,7 +80,8 @@ def random_split(words: list[str], data: DataParams) -> list[str]:
     """The random split's side of each video, with the paper's sizes: a share of the videos on
     the test side (466 of 5154), spelling a share of the words (442 of 3368), a share of which
     (190) have no training video. Test-only words are the ones with the fewest videos (ties in
-    random order); the other test words are drawn among those with a video to spare for training."""
+    random order); the other test words are drawn among those with a video to spare for training,
+    and where too few have one, the test-only words make up the rest."""
     n = len(words)
     if n < 2:
         return ["train"] * n
@@ -92,11 +93,14 @@ def random_split(words: list[str], data: DataParams) -> list[str]:
     n_test = min(n - 1, max(1, round(n * data.random_test_fraction)))
     n_words = min(n_test, max(1, round(len(distinct) * data.random_test_word_fraction)))
     n_only = min(n_words, round(len(distinct) * data.random_test_only_fraction))
-    only = sorted(distinct, key=lambda w: len(videos_of[w]))[:n_only]
+    ranked = sorted(distinct, key=lambda w: len(videos_of[w]))
+    only = ranked[:n_only]
     shared = [w for w in distinct if w not in set(only) and len(videos_of[w]) >= 2][:n_words - n_only]
+    if len(shared) < n_words - n_only:  # too few words with a video to spare for training: the rest are test-only
+        only += [w for w in ranked[n_only:] if w not in set(shared)][:n_words - n_only - len(shared)]
     spare = [w for w in shared for _ in range(len(videos_of[w]) - 2)]  # beyond one test and one training video
     extra = n_test - sum(len(videos_of[w]) for w in only) - len(shared)
-    if len(shared) < n_words - n_only or not 0 <= extra <= len(spare):
+    if len(shared) + len(only) < n_words or not 0 <= extra <= len(spare):
         raise SeeppError(f"params: the random split cannot put {n_test} of {n} videos and {n_words} of "
                          f"{len(distinct)} words ({n_only} only) on the test side; adjust data.random_test_*")
     n_of = {w: len(videos_of[w]) for w in only} | {w: 1 for w in shared}

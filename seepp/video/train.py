@@ -137,7 +137,7 @@ class HeldOutErrors:
         # real frames only: no letters pasted on held-out videos
         self.supervise = (CopySupervision(replace(params, copy=replace(params.copy, pasted_letters=0)), data,
                                           conditioner) if params.model == "ecsm_copy" else None)
-        frames = to_float(data.frames)
+        self.frames = frames = to_float(data.frames).to(device)  # the held-out videos are few: once, kept
         self.baselines = {"copy_previous_mse": _mse(frames[:, :-1], frames[:, 1:]),
                           "copy_initial_mse": _mse(frames[:, :1].expand_as(frames[:, 1:]), frames[:, 1:])}
 
@@ -145,8 +145,7 @@ class HeldOutErrors:
     def __call__(self, model: torch.nn.Module) -> dict:
         was_training = model.training
         model.eval()
-        videos = torch.arange(len(self.data))
-        frames = to_float(self.data.frames).to(self.device)
+        videos, frames = torch.arange(len(self.data)), self.frames
         vectors = self.vectors(videos)
         vectors = None if vectors is None else vectors.to(self.device)
         extra = {} if self.supervise is None else self.supervise(frames, videos, 0)[1]
