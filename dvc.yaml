@@ -175,6 +175,37 @@ stages:
       - metrics/video.json:
           cache: false
 
+  spell:
+    cmd: python -m stages.spell
+    deps:
+      - stages/spell.py
+      - seepp/core
+      - seepp/sim
+      - seepp/data
+      - seepp/nn
+      - seepp/planner
+      - seepp/ocr
+      - seepp/text
+      - seepp/video
+      - seepp/evaluation
+      - seepp/agent
+      - data/manifests
+      - models/video
+      - models/ocr
+      - models/planner
+      - models/text_encoder
+    params:
+      - seed
+      - split
+      - model
+      - spell
+    outs:
+      - metrics/spell.about.json:
+          cache: false
+    metrics:
+      - metrics/spell.json:
+          cache: false
+
   report:
     cmd: python -m stages.report
     always_changed: true
@@ -191,6 +222,7 @@ stages:
       - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json
+      - metrics/spell.json
     outs:
       - metrics/tables.md:
           cache: false

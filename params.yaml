@@ -84,3 +84,7 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
 evaluate:  # the video model on its split's test videos
   samples: 4  # z samples per test video (image metrics: mean over them and best of them)
   showcase: 3  # test videos of each split that every run imagines, for the report's figures and gallery
+
+spell:  # see, plan, predict, act on the split's test scenes
+  k: 8  # plans per test scene: the greedy free plan, then k - 1 sampled (each imagined once)
+  checks: [4, 8]  # the K at which the imagination and symbolic checks are scored: each the first K of the k plans

@@ -20,6 +20,7 @@ from seepp.report.report import (
     gather_runs,
     keyframe_figure,
     table_one,
+    table_three,
     table_two,
     tables_markdown,
     write_report,
@@ -114,6 +115,29 @@ def test_markdown_has_every_table():
     assert "| See-PP, constrained decoding: valid by construction (random split) | 100.0 |" in text
     assert text.count("(random split) |") == 2 and text.count("(unseen split) |") == 2
     assert "*Each cell:" in text and "*The planner plans" in text
+
+
+def _spell(successes: dict, board_matches: int, plans: int) -> dict:
+    ways = {way: {"videos": 10, "successes": n, "success": 10.0 * n} for way, n in successes.items()}
+    return {"test_videos": 10, "k": 8, "checks": [4, 8], "success": ways,
+            "fidelity": {"plans": plans, "board_matches": board_matches}}
+
+
+def test_table_three_has_each_way_of_choosing_with_intervals_for_each_run_with_a_spell_stage():
+    assert table_three([Run("workspace", NOW)]) is None  # no spell stage run: no table
+    ways = {"free_plan": 2, "symbolic_k4": 5, "imagined_k4": 4, "any_valid_k4": 6, "symbolic_k8": 8,
+            "imagined_k8": 7, "any_valid_k8": 10}
+    files = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12)).encode()}
+    lines = table_three([Run("workspace", NOW, read=files.get), Run("exp-a", NOPLAN, "experiment")]).splitlines()
+    assert lines[0] == ("| model | split | run | scenes | free plan alone, K = 1 % | symbolic check, K = 4 % | "
+                        "imagination check, K = 4 % | ceiling: a valid plan among K, K = 4 % | symbolic check, K = 8 % "
+                        "| imagination check, K = 8 % | ceiling: a valid plan among K, K = 8 % | imagined = executed "
+                        "board % |")
+    assert len(lines) == 3  # the run without metrics/spell.json has no row
+    assert lines[2] == ("| See-PP copy (ECSM + copy head) | random | workspace | 10 | 20.00 [5.67, 50.98] | "
+                        "50.00 [23.66, 76.34] | 40.00 [16.82, 68.73] | 60.00 [31.27, 83.18] | 80.00 [49.02, 94.33] | "
+                        "70.00 [39.68, 89.22] | 100.00 [72.25, 100.00] | 75.00 [46.77, 91.11] of 12 |")
+    assert "## Table III" in tables_markdown([Run("workspace", NOW, read=files.get)], [])
 
 
 def test_experiments_are_read_from_their_git_refs(tmp_path, git):
@@ -263,24 +287,29 @@ def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
 
     from seepp.report.report import headline
 
+    spell = _spell({"free_plan": 2, "imagined_k4": 4, "imagined_k8": 7}, 9, 12)
     files = {"metrics/train.json": json.dumps({"train_videos": 530, "held_out": {"videos": 16, "rollout_mse": 0.004,
-                                                                                  "copy_initial_mse": 0.006}}).encode()}
+                                                                                  "copy_initial_mse": 0.006}}).encode(),
+             "metrics/spell.json": json.dumps(spell).encode()}
     row = headline(Run("workspace", NOW, read=files.get))
     assert row == {"run": "workspace", "source": "workspace", "model": "ecsm_copy", "split": "random",
                    "mode": "keyframe", "ssim": 0.81282, "copy_initial_ssim": 0.862, "final_letter": 50.0,
                    "final_both": 50.0, "free_planner_both": 25.0, "train_videos": 530, "held_out_imagined_mse": 0.004,
-                   "held_out_copy_initial_mse": 0.006}
+                   "held_out_copy_initial_mse": 0.006, "spelled_imagination_checked": 70.0, "spelled_free_plan": 20.0}
     for folder, video in ((tmp_path, NOW), (tmp_path / "reports" / "runs" / "csm-unseen",
                                              {**VIDEO, "model": "csm", "split": "unseen"})):
         (folder / "metrics").mkdir(parents=True)
         (folder / "metrics" / "video.json").write_text(json.dumps(video))
         (folder / "params.yaml").write_text("seed: 0\n")
+    (tmp_path / "metrics" / "spell.json").write_text(json.dumps(spell))
     env = {**os.environ, "COLUMNS": "100"}
     shown = subprocess.run([sys.executable, "-m", "seepp.cli", "exps"], cwd=tmp_path, capture_output=True, text=True,
                            env=env, timeout=120)
     assert shown.returncode == 0, shown.stderr
     assert max(map(len, shown.stdout.splitlines())) <= 100
     assert "│ workspace " in shown.stdout and "│ csm-unseen " in shown.stdout and "(0.862)" in shown.stdout
+    # imagination-checked (the free plan alone), in the last column
+    assert re.search(r"│ +70\.0 │\n", shown.stdout) and re.search(r"│ +\(20\.0\) │\n", shown.stdout)
     listed = json.loads(subprocess.run([sys.executable, "-m", "seepp.cli", "exps", "--json"], cwd=tmp_path,
                                        capture_output=True, text=True, timeout=120).stdout)
     assert [r["run"] for r in listed] == ["workspace", "csm-unseen"]

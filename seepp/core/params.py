@@ -309,6 +309,19 @@ class EvaluateParams(Section):
 
 
 @dataclass(frozen=True)
+class SpellParams(Section):
+    PATH = "spell"
+    k: int = option(8, "plans per test scene: the greedy free plan, then k - 1 sampled (each imagined once)")
+    checks: tuple[int, ...] = option((4, 8), "the K at which the imagination and symbolic checks are scored: "
+                                             "each the first K of the k plans")
+
+    def __post_init__(self):
+        if self.k < 1 or not self.checks or not all(1 <= c <= self.k for c in self.checks):
+            _fail(f"spell.k must be at least 1 and each of spell.checks from 1 to spell.k, got k={self.k}, "
+                  f"checks={list(self.checks)!r}")
+
+
+@dataclass(frozen=True)
 class Params:
     """The whole of params.yaml."""
 
@@ -322,6 +335,7 @@ class Params:
     text_encoder: TextEncoderParams = option(TextEncoderParams(), "the frozen text encoder")
     video: VideoParams = option(VideoParams(), "the video model")
     evaluate: EvaluateParams = option(EvaluateParams(), "the video model on its split's test videos")
+    spell: SpellParams = option(SpellParams(), "see, plan, predict, act on the split's test scenes")
 
     def __post_init__(self):
         if self.seed < 0:

@@ -40,6 +40,9 @@ VIDEO_METRICS = Path("metrics/video.json")
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
 SHOWCASE_DIR = Path("reports/showcase")  # every run imagines the same few test videos (seepp.evaluation.showcase)
 
+# spell
+SPELL_METRICS = Path("metrics/spell.json")
+
 # report
 TABLES = Path("metrics/tables.md")
 FIGURES_DIR = Path("reports")

@@ -29,6 +29,7 @@ from seepp.core.paths import (
     RUNS_DIR,
     SEEN_UNSEEN_FIGURE,
     SHOWCASE_DIR,
+    SPELL_METRICS,
     TRAIN_METRICS,
     VIDEO_METRICS,
 )
@@ -239,6 +240,39 @@ def planner_table(planners: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _count_cell(hits: int, total: int) -> str:
+    """hits of total as a percentage with its 95 % Wilson interval."""
+    if not total:
+        return "n/a"
+    low, high = wilson(hits, total)
+    return f"{100 * hits / total:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def table_three(runs: list[Run]) -> str | None:
+    """Table III (beyond the paper): the see-plan-predict-act loop on each run's test scenes
+    (metrics/spell.json); None where no run has one."""
+    spelled = [(run, spell) for run in _distinct(runs) if (spell := run.json(str(SPELL_METRICS)))]
+    if not spelled:
+        return None
+    checks = spelled[0][1]["checks"]
+    ways = [("free_plan", "free plan alone, K = 1")] + [
+        (f"{way}_k{k}", f"{label}, K = {k}") for k in checks
+        for way, label in (("symbolic", "symbolic check"), ("imagined", "imagination check"),
+                           ("any_valid", "ceiling: a valid plan among K"))]
+    lines = ["| model | split | run | scenes | " + " | ".join(f"{label} %" for _, label in ways)
+             + " | imagined = executed board % |", "|---|---|---|---|" + "---|" * (len(ways) + 1)]
+    for run, spell in spelled:
+        model, split, _ = run.key
+        scores = spell["success"]
+        cells = [_count_cell(scores[way]["successes"], scores[way]["videos"]) if way in scores else "n/a"
+                 for way, _ in ways]
+        fidelity = spell["fidelity"]
+        lines.append(f"| {NAMES.get(model, model)} | {split} | {run.name} | {spell['test_videos']} | "
+                     + " | ".join(cells) + f" | {_count_cell(fidelity['board_matches'], fidelity['plans'])} of "
+                     f"{fidelity['plans']} |")
+    return "\n".join(lines)
+
+
 def _metric_notes(runs: list[Run]) -> str:
     """How each image metric was computed, in the evaluate stage's own words (metrics/video.about.json)."""
     how = next((run.video["image_vs_truth"].get("how") for run in runs if run.video["image_vs_truth"].get("how")), {})
@@ -274,6 +308,19 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
         "the initial frame: the OCR reading the unchanged initial board against the plan, which must come out near "
         "0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*",
     ]
+    spell = table_three(runs)
+    if spell:
+        parts += ["## Table III (beyond the paper): see, plan, predict, then act", spell,
+                  "*Each test scene from pixels (the `spell` stage): the OCR lists the initial frame's objects, the "
+                  "planner writes K plans by free decoding (the greedy one, then sampled: the first K of the same "
+                  "plans in every column), the model imagines each, and the plan each way chooses is executed by the "
+                  "scripted policy in pybullet on the scene: success when pybullet's board spells the word (95 % "
+                  "Wilson interval). Symbolic check: the first plan valid for the word naming only objects the OCR "
+                  "listed. Imagination check: a plan whose imagined final board the OCR reads as the word, the most "
+                  "confident; none accepted is a failure. Ceiling: some plan of the K is valid on the scene's true "
+                  "objects (no check can do better with these plans). Imagined = executed: of the plans executed, "
+                  "how often the OCR's reading of the imagined final board is pybullet's board, letter and color in "
+                  "every slot.*"]
     if planners:
         parts += ["## The planner", planner_table(planners),
                   "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "
@@ -355,6 +402,8 @@ def headline(run: Run) -> dict:
     model, split, mode = run.key
     train = run.json(str(TRAIN_METRICS)) or {}
     held = train.get("held_out", {})
+    spell = run.json(str(SPELL_METRICS)) or {}
+    checked = f"imagined_k{max(spell['checks'])}" if spell else None
     return {"run": run.name, "source": run.source, "model": model, "split": split, "mode": mode,
             "ssim": run.video["image_vs_truth"]["mean_over_samples"].get("ssim"),
             "copy_initial_ssim": run.video.get("copy_initial", {}).get("image_vs_truth", {}).get(
@@ -363,7 +412,9 @@ def headline(run: Run) -> dict:
             "final_both": _final(run.video.get("ocr_vs_plan")),
             "free_planner_both": _final(run.video.get("pipelines", {}).get("free_true_objects")),
             "train_videos": train.get("train_videos"),
-            "held_out_imagined_mse": held.get("rollout_mse"), "held_out_copy_initial_mse": held.get("copy_initial_mse")}
+            "held_out_imagined_mse": held.get("rollout_mse"), "held_out_copy_initial_mse": held.get("copy_initial_mse"),
+            "spelled_imagination_checked": spell["success"][checked]["success"] if spell else None,
+            "spelled_free_plan": spell["success"]["free_plan"]["success"] if spell else None}
 
 
 def keyframe_figure(runs: list[Run], path) -> None:

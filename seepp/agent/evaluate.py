@@ -1,0 +1,93 @@
+"""The `spell` stage's work: the see-plan-predict-act loop on every test scene of the split.
+
+Each test video's initial frame is read by the OCR, the planner writes k free plans for its
+task on what the OCR listed (the greedy one first), the video model imagines each distinct
+plan once, and each way of choosing a plan is scored by executing its choice in pybullet on
+the video's own scene (success: pybullet's board spells the word). The same k plans serve
+every way, so the ways differ only in how they choose.
+"""
+
+from __future__ import annotations
+
+from seepp.agent.spell import Candidate, best_accepted, distinct_plans, imagined_candidates, sampled_plans
+from seepp.core.grammar import Action, board_word
+from seepp.core.numbers import percent
+from seepp.data.manifest import video_objects
+from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid, scene_from_video
+
+HOW = {
+    "free_plan": "the greedy free plan executed as written (K = 1, no check)",
+    "imagined": "of the first K plans (greedy, then sampled), the one whose imagined final board the OCR reads as the "
+                "word, the most confident if several; none accepted: nothing executed (a failure)",
+    "symbolic": "of the first K plans, the first valid for the word that names only objects the OCR listed in the "
+                "initial frame (no imagining): the reference an imagination check should approach",
+    "any_valid": "the ceiling of any check: some plan of the first K is valid for the word on the scene's true "
+                 "objects (decided symbolically, not executed)",
+    "fidelity": "over the plans executed (each choice above), how often the OCR's reading of the imagined final "
+                "board equals pybullet's final board: letter and color in every slot (board), letters (word)",
+}
+
+
+def _first(plans: list[list[Action] | None], test) -> list[Action] | None:
+    return next((plan for plan in plans if plan is not None and test(plan)), None)
+
+
+def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
+                      checks: tuple[int, ...], seed: int, advance=lambda n=1: None) -> dict:
+    """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json."""
+    ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
+    successes, acted = dict.fromkeys(ways, 0), dict.fromkeys(ways, 0)
+    fidelity = {"plans": 0, "board": 0, "word": 0}
+    unparsed = duplicates = distinct_total = 0
+    by_color = planner.scene_aware
+    for i, video in enumerate(test_videos):
+        word, frame, scene = video["word"], initial_frames[i], scene_from_video(video)
+        seen = list(reader.read(frame[None])[0].inventory)
+        plans = sampled_plans(planner, word, seen, k, seed + i)
+        distinct, n_unparsed, n_duplicates = distinct_plans(plans)
+        unparsed, duplicates, distinct_total = unparsed + n_unparsed, duplicates + n_duplicates, distinct_total + len(distinct)
+        candidates = imagined_candidates(word, frame, distinct, seen, reader, imagine, seed + i)
+        of_plan = {tuple(c.plan): c for c in candidates}
+        executions: dict[tuple, Execution] = {}
+
+        def execute(plan: list[Action] | None, way: str) -> None:
+            if plan is None:
+                return
+            key = tuple(plan)
+            if key not in executions:
+                executions[key] = execute_in_simulator(world, scene, plan, by_color)
+            acted[way] += executions[key].executed
+            successes[way] += executions[key].spells(word)
+
+        execute(plans[0], "free_plan")
+        objects = video_objects(video)
+        for n in checks:
+            first_n = plans[:n]
+            execute(_first(first_n, lambda p: of_plan[tuple(p)].symbolic), f"symbolic_k{n}")
+            among: list[Candidate] = [of_plan[tuple(p)] for p in distinct_plans(first_n)[0]]
+            chosen = best_accepted(among)
+            execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
+            successes[f"any_valid_k{n}"] += _first(first_n, lambda p: is_valid(word, p) and ground(
+                p, objects, by_color) is not None) is not None
+        for key, execution in executions.items():
+            if execution.board is not None:
+                imagined = of_plan[key].final.board
+                fidelity["plans"] += 1
+                fidelity["board"] += tuple(imagined) == execution.board
+                fidelity["word"] += board_word(list(imagined)) == board_word(list(execution.board))
+        advance()
+    n_videos = len(test_videos)
+    results = {way: {"videos": n_videos, "successes": successes[way], "success": percent(successes[way], n_videos),
+                     **({} if way.startswith("any_valid") else {"executed": acted[way]}),
+                     "how": HOW[way.split("_k")[0]]} for way in ways}
+    return {
+        "test_videos": n_videos, "k": k, "checks": list(checks),
+        "success": results,
+        "fidelity": {"plans": fidelity["plans"], "board": percent(fidelity["board"], fidelity["plans"]),
+                     "board_matches": fidelity["board"], "word": percent(fidelity["word"], fidelity["plans"]),
+                     "word_matches": fidelity["word"], "how": HOW["fidelity"]},
+        "plans": {"distinct_per_video": round(distinct_total / max(n_videos, 1), 3), "unparsed": unparsed,
+                  "duplicates": duplicates,
+                  "how": "of the k plans per test scene: distinct parsed ones (each imagined once), ones that did not "
+                         "parse, repeats of an earlier one"},
+    }
