@@ -32,9 +32,9 @@ tolerance:  # how far the run may move from the baseline (the same code on anoth
 committed:  # the default profile's results as committed (HEAD); the gate also checks dvc.lock against the tree
   metrics/planner.json:
     constrained.test_words.task_success: 100
-    free.test_words.task_success: 50  # 54.98 at the paper's scale (5864 steps, each scene in its own order): below the
-    # paper's blind GPT-2-medium (86.99), which it beat on 600 videos (94.44); every order at the same steps scored 91.40
-    # beside it (issue 19): the bar goes back to 86.99 when that lands
+    free.test_words.task_success: 75  # 81.22 at the paper's scale (5864 steps, each scene in its own order), below the
+    # paper's blind GPT-2-medium (86.99): the bar goes to 86.99 when the planner's side-of-reference choices get there
+    free.simulator_spelled: 75  # 81.12: the free plans spelled in pybullet, colors copied from the scene (was 1.29)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
