@@ -36,7 +36,8 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
                       checks: tuple[int, ...], seed: int, advance=lambda n=1: None) -> dict:
     """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json."""
     ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
-    successes, acted = dict.fromkeys(ways, 0), dict.fromkeys(ways, 0)
+    successes = dict.fromkeys(ways, 0)
+    acted = {way: 0 for way in ways if not way.startswith("any_valid")}  # any_valid is decided, never executed
     fidelity = {"plans": 0, "board": 0, "word": 0}
     unparsed = duplicates = distinct_total = 0
     by_color = planner.scene_aware
@@ -78,7 +79,7 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
         advance()
     n_videos = len(test_videos)
     results = {way: {"videos": n_videos, "successes": successes[way], "success": percent(successes[way], n_videos),
-                     **({} if way.startswith("any_valid") else {"executed": acted[way]}),
+                     **({"executed": acted[way]} if way in acted else {}),
                      "how": HOW[way.split("_k")[0]]} for way in ways}
     return {
         "test_videos": n_videos, "k": k, "checks": list(checks),
