@@ -33,7 +33,8 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
   metrics/planner.json:
     constrained.test_words.task_success: 100
     free.test_words.task_success: 75  # 81.22 at the paper's scale (5864 steps, each scene in its own order), below the
-    # paper's blind GPT-2-medium (86.99): the bar goes to 86.99 when the planner's side-of-reference choices get there
+    # paper's blind GPT-2-medium (86.99): the bar goes to 86.99 when the planner gets words with a repeated letter right
+    # (23.66 % valid plans; 16 epochs gave 73.12, see README's planner section)
     free.simulator_spelled: 75  # 81.12: the free plans spelled in pybullet, colors copied from the scene (was 1.29)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
