@@ -161,7 +161,11 @@ def test_ocr_scores_of_ground_truth_keyframes_are_perfect(tiny_ocr):
     assert percentages(keyframe_counts([r.board for r in readings[1:]], another))["both"] < 50
 
 
-def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
+def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr, monkeypatch):
+    import seepp.evaluation.video as evaluation
+
+    imagined_plans = []  # each distinct plan of a video is imagined once: here every feed writes the true plan
+    monkeypatch.setattr(evaluation, "imagine", lambda *args: imagined_plans.append(args[3]) or imagine(*args))
     test = tiny_csm["test"][:2]
     metrics, curve, samples = evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], TruthPlanner(test), test,
                                              tiny_csm["frames"], n_samples=2, seed=0, lpips=None)
@@ -195,6 +199,7 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr):
     for pipeline in metrics["pipelines"].values():
         assert pipeline["per_keyframe"] == metrics["ocr_vs_plan"]["per_keyframe"]
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
+    assert imagined_plans == [[parse_action(text) for text in video["plan"]] for video in test]
 
 
 class SloppyPlanner(TruthPlanner):

@@ -132,6 +132,9 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
         truth = data.frames[i].permute(0, 2, 3, 1).numpy()
         truth_plan = [parse_action(text) for text in video["plan"]]
         imagined = imagine(predictor, truth[0], video["task"], truth_plan, n_samples, seed + i)
+        # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
+        # the constrained one), so each distinct plan is imagined once.
+        imagined_along = {tuple(truth_plan): imagined}
         scores = frame_scores(imagined, truth, lpips)
         per_frame.append(scores)
         per_video.append({**{name: values.mean(1) for name, values in scores.items()},
@@ -156,7 +159,9 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
                     continue
             headline_plan = plan if name == HEADLINE_FEED else headline_plan
             # a model told no plan imagines the same frames whatever the plan: reuse them
-            piped = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i) if plan else imagined
+            if plan and tuple(plan) not in imagined_along:
+                imagined_along[tuple(plan)] = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i)
+            piped = imagined_along[tuple(plan)] if plan else imagined
             tally.add(reader, piped, keyframes, plan, video["word"])
         if headline_plan is not None or not predictor.needs_plan:
             copy_tally.add(reader, copy, keyframes, headline_plan, video["word"])
