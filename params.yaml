@@ -30,7 +30,7 @@ planner:
   n_layer: 3
   n_embd: 96
   n_head: 4
-  epochs: 8  # 5864 steps of 32 over 4688 scenes x 5 colorings
+  epochs: 16  # 11728 steps of 32 over 4688 scenes x 5 colorings (8 left repeated-letter words at 24 % valid)
   batch_size: 32
   learning_rate: 0.003
 
