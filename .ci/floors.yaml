@@ -32,10 +32,9 @@ tolerance:  # how far the run may move from the baseline (the same code on anoth
 committed:  # the default profile's results as committed (HEAD); the gate also checks dvc.lock against the tree
   metrics/planner.json:
     constrained.test_words.task_success: 100
-    free.test_words.task_success: 75  # 81.22 at the paper's scale (5864 steps, each scene in its own order), below the
-    # paper's blind GPT-2-medium (86.99): the bar goes to 86.99 when the planner gets words with a repeated letter right
-    # (23.66 % valid plans; 16 epochs gave 73.12, see README's planner section)
-    free.simulator_spelled: 75  # 81.12: the free plans spelled in pybullet, colors copied from the scene (was 1.29)
+    free.test_words.task_success: 86.99  # the paper's blind GPT-2-medium; 88.69 at the paper's scale (11728 steps,
+    # each scene in its own order): words with a repeated letter hold the rest (54.84 % valid, README's planner section)
+    free.simulator_spelled: 85  # 89.06: the free plans spelled in pybullet, colors copied from the scene
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
