@@ -38,11 +38,11 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 97.24 (95 % Wilson 96.84-97.59 over 7456 slots); chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy: 97.32 (95 % Wilson 96.93-97.66 over 7456 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.953)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
-    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000895 against copying's 0.006399
+    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000857 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
-    success.imagined_k8.success: 80  # 83.91: the imagination check at K = 8 (issue 20's target, 95, waits on the planner)
-    success.free_plan.success: {below: success.imagined_k8.success, by: 0.05}  # 74.46: imagining helps
+    success.imagined_k8.success: 80  # 85.84: the imagination check at K = 8 (issue 20's target, 95, waits on the planner)
+    success.free_plan.success: {below: success.imagined_k8.success, by: 0.05}  # 80.69: imagining helps
