@@ -67,6 +67,26 @@ def test_recoloring_permutes_colors_consistently():
         assert all(a.obj in objects for a in actions)  # the plan names the recolored scene's objects
 
 
+def test_repeated_letters_are_moved_in_listing_order():
+    from seepp.core.grammar import parse_planner_sequence
+    from seepp.planner.corpus import training_texts
+
+    scene = sample_scene("LOOK", COLORS, frozenset(), np.random.default_rng(0))
+    first, second = [o for o in scene.word_objects if o.letter == "O"]  # board slots 1 and 2
+    swapped = [o if o.letter != "O" else {first: second, second: first}[o] for o in scene.word_objects]
+    videos = [{"word": "LOOK", "objects": [{"letter": p.obj.letter, "color": p.obj.color} for p in scene.placements],
+               "plan": [a.text for a in plan_actions(tuple(objects), [1, 0, 2, 3])]}
+              for objects in (scene.word_objects, swapped)]  # the same scene, its two O's swapped on the board
+    texts = training_texts(videos, scene_aware=True, augment_orders=False)
+    assert texts[0] == texts[1]  # one rule, whichever O the video moved first
+    word, actions = parse_planner_sequence(texts[0])
+    assert is_valid(word, actions)
+    listed = sorted((first, second), key=lambda o: (o.letter, o.color))
+    assert [a.obj for a in actions if a.obj.letter == "O"] == listed  # O in slot 1 is moved first
+    blind = training_texts(videos, scene_aware=False, augment_orders=False)
+    assert blind[0] != blind[1]  # a blind planner's plan keeps its colors: it has no listing
+
+
 def test_tokenizer_spells_words_and_knows_every_letter():
     from seepp.planner.corpus import training_texts
     from seepp.planner.train import train_tokenizer

@@ -14,13 +14,28 @@ def _recolor(obj: Obj, mapping: dict[str, str]) -> Obj:
     return Obj(mapping[obj.color], obj.letter)
 
 
+def in_listing_order(plan: list[Action], scene: list[Obj]) -> list[Action]:
+    """The same plan with the k-th step that moves a letter moving the k-th object of that
+    letter in the scene's listing. Which of two same-letter objects a video moved first is
+    a coin flip the planner cannot learn; a rule it reads off its prompt it can (at 16
+    epochs, free plans were valid for 55 % of test words with a repeated letter, 98 % of
+    the others). Any assignment spells the word: colors are not part of the task."""
+    listing = sorted(scene, key=lambda o: (o.letter, o.color))  # the order planner_prompt lists them in
+    moved: dict[Obj, Obj] = {}
+    for action in plan:
+        same_letter = [o for o in listing if o.letter == action.obj.letter]
+        moved[action.obj] = same_letter[sum(o.letter == action.obj.letter for o in moved)]
+    return [Action(moved[a.obj], a.slot, a.side, a.reference and moved[a.reference]) for a in plan]
+
+
 def training_texts(videos: list[dict], scene_aware: bool, augment_orders: bool, recolorings: int = 0,
                    seed: int = 0) -> list[str]:
     """The planner's corpus from training videos: each video's own plan; with
     augment_orders, the same objects placed in every other order the policy allows; with
     `recolorings`, that many copies of each scene and plan with the 6 color names
     consistently permuted (colors are only names to the planner: the lookup it must
-    learn is "which color is this letter in the scene")."""
+    learn is "which color is this letter in the scene"). A scene-aware plan moves
+    same-letter objects in listing order (in_listing_order)."""
     rng = random.Random(seed)
     texts = []
     for video in videos:
@@ -37,5 +52,7 @@ def training_texts(videos: list[dict], scene_aware: bool, augment_orders: bool, 
             for order in orders:
                 plan = [Action(_recolor(a.obj, mapping), a.slot, a.side, a.reference and _recolor(a.reference, mapping))
                         for a in actions] if order is None else plan_actions(objects, order)
+                if scene is not None:
+                    plan = in_listing_order(plan, scene)
                 texts.append(planner_sequence(video["word"], plan, scene))
     return texts
