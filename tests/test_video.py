@@ -168,6 +168,45 @@ def test_dense_mode_trains_and_imagines_every_frame(ci_video, tmp_path):
     assert frames.shape == (1, data.frames.shape[1], 64, 64, 3)
 
 
+def test_ecsm_keeps_its_phrase_vectors_and_loads_without_open_clip(ci_video, tmp_path):
+    """A trained ECSM is told phrases from a closed set: the checkpoint keeps each phrase's CLIP
+    vector, so loading it (`seepp spell`, `imagine`) skips open_clip's seconds of imports, and
+    imagines exactly what the encoder's vectors would."""
+    import open_clip
+
+    from seepp.text.encoders import GLYPH_CLIP, register_glyph_clip
+
+    register_glyph_clip()
+    torch.manual_seed(0)
+    weights = tmp_path / "glyph_clip.pt"
+    torch.save(open_clip.create_model(GLYPH_CLIP).state_dict(), weights)
+    train = ci_video["train"][:8]
+    conditioner = Conditioner.build("ecsm", train, {"name": "clip", "model": GLYPH_CLIP, "pretrained": str(weights)})
+    params = tiny(ci_video["params"], "ecsm", epochs=1)
+    train_video(params, read_sequences(ci_video["frames"], train, "keyframe"), conditioner, tmp_path / "video",
+                show_progress=False, resume_dir=tmp_path / "resume")
+    video = ci_video["test"][0]
+    probe = f"""
+import sys, numpy as np
+from seepp.core.grammar import parse_action
+from seepp.video.imagine import VideoPredictor, imagine
+predictor = VideoPredictor({str(tmp_path / "video")!r})
+assert "open_clip" not in sys.modules, "loading imported open_clip"
+plan = [parse_action(text) for text in {video["plan"]!r}]
+np.save({str(tmp_path / "frames.npy")!r}, imagine(predictor, np.load({str(tmp_path / "first.npy")!r}), {video["task"]!r}, plan, 2, 3))
+"""
+    first = read_sequences(ci_video["frames"], [video], "keyframe").frames[0, 0].permute(1, 2, 0).numpy()
+    np.save(tmp_path / "first.npy", first)
+    subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, timeout=300)
+    loaded, told_by_encoder = VideoPredictor(tmp_path / "video"), VideoPredictor(tmp_path / "video")
+    told_by_encoder.conditioner = conditioner
+    plan = [parse_action(text) for text in video["plan"]]
+    assert np.array_equal(np.load(tmp_path / "frames.npy"), imagine(told_by_encoder, first, video["task"], plan, 2, 3))
+    label = CSMLabel("pick_place", "pink Q", "left_of", "board")  # a color the grammar lacks
+    with pytest.raises(SeeppError, match="none of the 164 phrases"):
+        loaded.conditioner.vectors(loaded.conditioner.texts("", [label]))
+
+
 def test_each_epoch_logs_a_sample_gif_to_mlflow(trained):
     client, run_id = trained["csm"]["client"], trained["csm"]["run_id"]
     gifs = [a.path for a in client.list_artifacts(run_id, "samples")]

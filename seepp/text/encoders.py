@@ -100,6 +100,19 @@ class OneHotEncoder(TextEncoder):
         return vectors
 
 
+class FrozenEncoder(TextEncoder):
+    """An encoder's vectors for a closed set of texts, kept with a model that is only ever told
+    those (ECSM's phrases), so the model loads without its encoder (nor open_clip's imports)."""
+
+    def __init__(self, identity: str, texts: list[str], vectors: torch.Tensor):
+        super().__init__(cache_dir=None)
+        self.identity, self.dim = identity, int(vectors.shape[1])
+        self._cache = dict(zip(texts, vectors))
+
+    def _encode(self, texts: list[str]) -> torch.Tensor:
+        raise SeeppError(f"{texts[0]!r} is none of the {len(self._cache)} phrases this model was saved with")
+
+
 def training_concepts(videos: list[dict]) -> list[str]:
     """Every constituent of the CSM labels of `videos` (manifest rows): CSM's dictionary."""
     return sorted({value for video in videos for label in video["plan_csm"] for value in label.values()})

@@ -14,7 +14,7 @@ import torch
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import BOARD, COLORS, LETTERS, SLOTS, VERB, CSMLabel, Obj
 from seepp.core.registry import MODELS
-from seepp.text.encoders import OneHotEncoder, TextEncoder, load_encoder, training_concepts
+from seepp.text.encoders import FrozenEncoder, OneHotEncoder, TextEncoder, load_encoder, training_concepts
 from seepp.video.concepts import ROLES
 
 _RELATION_TEXT = {**{s.replace(" ", "_"): f"on the {s} of" for s in SLOTS},
@@ -26,6 +26,14 @@ def constituent_phrases(label: CSMLabel) -> tuple[str, ...]:
     reference = "the board" if label.reference == BOARD else f"the {label.reference}"
     verb = "pick and place" if label.verb == VERB else label.verb
     return verb, f"the {label.object}", _RELATION_TEXT[label.relation], reference
+
+
+def all_phrases() -> list[str]:
+    """Every phrase `constituent_phrases` writes for the grammar's labels (164): all ECSM is told."""
+    objects = [Obj(color, letter).concept for letter in LETTERS for color in COLORS]
+    labels = [CSMLabel(VERB, obj, relation, reference)
+              for obj in objects for relation in _RELATION_TEXT for reference in (BOARD, obj)]
+    return sorted({phrase for label in labels for phrase in constituent_phrases(label)})
 
 
 class Conditioner:
@@ -55,7 +63,7 @@ class Conditioner:
         return cls(kind, None)
 
     def spec(self) -> dict:
-        """What a checkpoint keeps to rebuild this conditioner."""
+        """What decides this conditioner's vectors (a resumable run's key holds it)."""
         spec = {"kind": self.kind}
         if isinstance(self.encoder, OneHotEncoder):
             spec["concepts"] = self.encoder.vocabulary
@@ -63,9 +71,21 @@ class Conditioner:
             spec["encoder"] = self.encoder_spec
         return spec
 
+    def saved_spec(self) -> dict:
+        """What a checkpoint keeps to rebuild this conditioner. A model told the instructions
+        in phrases keeps every phrase's vector: it then loads without the text encoder."""
+        spec = self.spec()
+        if self.source == "text_encoder" and self.told == "instruction":
+            texts = all_phrases()
+            spec["phrases"] = {"texts": texts, "vectors": self.encoder.encode(texts)}
+        return spec
+
     @classmethod
     def from_spec(cls, spec: dict) -> Conditioner:
-        encoder_spec, concepts = spec.get("encoder"), spec.get("concepts")
+        encoder_spec, concepts, phrases = spec.get("encoder"), spec.get("concepts"), spec.get("phrases")
+        if phrases is not None:  # the encoder's own vectors, so no identity to check against it
+            identity = encoder_spec["identity"] if encoder_spec is not None else "phrases"
+            return cls(spec["kind"], FrozenEncoder(identity, phrases["texts"], phrases["vectors"]), encoder_spec)
         if encoder_spec is None:
             return cls(spec["kind"], OneHotEncoder(concepts) if concepts is not None else None)
         encoder = load_encoder(encoder_spec, concepts)

@@ -272,7 +272,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         if rank != 0:
             return {}
         out_dir.mkdir(parents=True, exist_ok=True)
-        _save_atomic({"config": config.to_dict(), "conditioner": conditioner.spec(), "mode": params.mode,
+        _save_atomic({"config": config.to_dict(), "conditioner": conditioner.saved_spec(), "mode": params.mode,
                       "steps_per_action": (data.frames.shape[1] - 1) // N_SLOTS,
                       "state_dict": {k: v.cpu() for k, v in model.state_dict().items()}}, out_dir / VIDEO_CHECKPOINT)
         shutil.rmtree(resume.parent, ignore_errors=True)
