@@ -278,3 +278,25 @@ def test_the_planner_is_logged_as_an_mlflow_transformers_model(tiny_planner, tmp
     theirs = pipeline.model.generate(ids, max_new_tokens=12, do_sample=False)
     assert (ours == theirs).all()
     assert mlflow.MlflowClient().get_run(run.run_id).info.status == "FINISHED"
+
+
+@pytest.mark.parametrize("planner_writes", ["the truth", "nothing"])
+def test_planner_evaluation_scores_rendered_test_videos_by_their_letters(ci_dataset, planner_writes):
+    from seepp.core.grammar import parse_action
+    from seepp.data.manifest import read_videos
+    from seepp.evaluation.planner import evaluate
+
+    class Stub:  # the planner's interface: hands back each video's own plan, or no plan
+        scene_aware = True
+
+        def plan(self, word, objects, constrained):
+            truth = next(v for v in videos if v["word"] == word)["plan"]
+            return [[parse_action(t) for t in truth] if planner_writes == "the truth" else None]
+
+    videos = read_videos(ci_dataset).to_pylist()
+    by_letters = evaluate(Stub(), [], videos, 64, show_progress=False)["free"]["videos_by_letters"]
+    repeated = sum(len(set(v["word"])) < len(v["word"]) for v in videos)
+    assert 0 < repeated < len(videos)  # the ci dataset has both kinds
+    assert (by_letters["repeated"]["videos"], by_letters["distinct"]["videos"]) == (repeated, len(videos) - repeated)
+    expected = 100.0 if planner_writes == "the truth" else 0.0
+    assert by_letters["repeated"]["valid_plans"] == by_letters["distinct"]["valid_plans"] == expected

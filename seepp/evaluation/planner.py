@@ -107,6 +107,7 @@ def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos
     by_color = planner.scene_aware
     per_word: dict[str, tuple[int, bool]] = {}
     unparsed = simulated = color_steps = color_matches = 0
+    valid_by_letters = {"repeated": [0, 0], "distinct": [0, 0]}  # [valid plans, videos]
     for video in test_videos:
         word, objects = video["word"], video_objects(video)
         actions = planner.plan(word, objects, constrained=constrained)[0]
@@ -115,6 +116,9 @@ def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos
             actions = []
         if word not in per_word:  # the paper's unit: each unique test word once
             per_word[word] = (correct_actions(word, actions), is_valid(word, actions))
+        tally = valid_by_letters["repeated" if len(set(word)) < len(word) else "distinct"]
+        tally[0] += is_valid(word, actions)
+        tally[1] += 1
         color_steps += len(actions)
         color_matches += sum(a.obj in objects for a in actions)
         simulated += bool(actions) and spells_in_simulator(world, scene_from_video(video), actions, by_color)
@@ -130,6 +134,9 @@ def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos
         "novel_test_words": summary([w for w in per_word if w not in train_words]),
         "unparsed_plans": unparsed,
         "simulator_spelled": percent(simulated, len(test_videos)),
+        # per video, since a scene-aware planner must choose between a scene's same-letter objects
+        "videos_by_letters": {kind: {"videos": n, "valid_plans": percent(valid, n)}
+                              for kind, (valid, n) in valid_by_letters.items()},
     }
     if by_color:
         metrics["scene_color_match"] = percent(color_matches, color_steps)
