@@ -55,6 +55,8 @@ PLANNER = {"split": "random", "paper": {"action_success": 93.72, "task_success":
     decoding: {"test_words": {"action_success": a, "task_success": t}, "novel_test_words": {"task_success": n},
                "simulator_spelled": s} for decoding, a, t, n, s in (("free", 96.76, 94.44, 94.29, 3.7),
                                                                      ("constrained", 100.0, 100.0, 100.0, 100.0))}}
+PLANNER["free"]["videos_by_letters"] = {"repeated": {"videos": 4, "valid_plans": 50.0},
+                                        "distinct": {"videos": 50, "valid_plans": 98.0}}
 
 
 def test_table_one_rows_and_the_paper():
@@ -111,8 +113,10 @@ def test_one_row_per_model_split_and_mode_the_workspace_first():
 def test_markdown_has_every_table():
     text = tables_markdown([Run("workspace", VIDEO)], [PLANNER, {**PLANNER, "split": "unseen"}, PLANNER])
     assert text.count("\n| model |") == 2
-    assert "| See-PP, free decoding: the language model alone (random split) | 3.7 | 94.44 | 94.29 | 96.76 |" in text
+    assert ("| See-PP, free decoding: the language model alone (random split) | 3.7 | 94.44 | 94.29 | 96.76 | "
+            "50.0 of 4 |") in text
     assert "| See-PP, constrained decoding: valid by construction (random split) | 100.0 |" in text
+    assert text.count("| 100.0 | n/a |") == 2  # a run from before the split was measured: n/a
     assert text.count("(random split) |") == 2 and text.count("(unseen split) |") == 2
     assert "*Each cell:" in text and "*The planner plans" in text
 

@@ -223,8 +223,8 @@ def table_two(runs: list[Run]) -> str:
 
 def planner_table(planners: list[dict]) -> str:
     """A row per decoding for each split's planner (the first metrics/planner.json given per split)."""
-    lines = ["| planner | spelled in pybullet % | task success % | task success, novel words % | action success % |",
-             "|---|---|---|---|---|"]
+    lines = ["| planner | spelled in pybullet % | task success % | task success, novel words % | action success % "
+             "| valid plans, test videos whose word repeats a letter % |", "|---|---|---|---|---|---|"]
     by_split = {}
     for planner in planners:
         by_split.setdefault(planner["split"], planner)
@@ -232,11 +232,14 @@ def planner_table(planners: list[dict]) -> str:
         for decoding, label in (("free", "free decoding: the language model alone"),
                                 ("constrained", "constrained decoding: valid by construction")):
             words, novel = planner[decoding]["test_words"], planner[decoding]["novel_test_words"]
+            repeated = planner[decoding].get("videos_by_letters", {}).get("repeated")  # runs before it: n/a
+            repeated_cell = f"{repeated['valid_plans']} of {repeated['videos']}" if repeated else "n/a"
             lines.append(f"| See-PP, {label} ({split} split) | {planner[decoding]['simulator_spelled']} | "
-                         f"{words['task_success']} | {novel['task_success']} | {words['action_success']} |")
+                         f"{words['task_success']} | {novel['task_success']} | {words['action_success']} | "
+                         f"{repeated_cell} |")
     paper = planners[0]["paper"]
     lines.append(f"| the paper (GPT-2-medium, blind) | n/a | {paper['task_success']} | n/a | "
-                 f"{paper['action_success']} |")
+                 f"{paper['action_success']} | n/a |")
     return "\n".join(lines)
 
 
