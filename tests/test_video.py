@@ -291,6 +291,17 @@ def test_imagine_command(ci_dataset, ci_video, trained, tmp_path):
 
 
 @pytest.mark.slow
+def test_training_on_the_cpu_runs_deterministic_algorithms_and_restores_the_setting(ci_video, tmp_path, monkeypatch):
+    seen = []
+    step = torch.optim.Adam.step
+    monkeypatch.setattr(torch.optim.Adam, "step", lambda self, *a, **k: (seen.append(
+        torch.are_deterministic_algorithms_enabled()), step(self, *a, **k))[1])
+    params = tiny(ci_video["params"], "ecsm_copy", epochs=2)
+    train_video(params, ci_video["data"], conditioner_for("ecsm_copy", ci_video["train"]),
+                tmp_path / "model", show_progress=False, resume_dir=tmp_path / "resume", stop_after=2)
+    assert seen == [True, True] and not torch.are_deterministic_algorithms_enabled()
+
+
 def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
     data = ci_video["data"]
     params = tiny(ci_video["params"], "ecsm", epochs=3, checkpoint_every=2)

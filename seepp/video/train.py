@@ -98,6 +98,25 @@ def distributed():
         dist.destroy_process_group()
 
 
+@contextmanager
+def deterministic_on_cpu(device: torch.device):
+    """PyTorch's deterministic algorithms, on the CPU, for the run's length. Without them some
+    CPU backward kernels (those that accumulate into indexed rows, as advanced indexing's
+    does) add in whatever order the threads finish: two default-profile runs of the same
+    code, data and thread count parted at step 3 of 584 and ended 5 % apart in held-out
+    imagined MSE. Not on CUDA, where cuBLAS would need its own setting and nothing is
+    bit-for-bit between machines anyway."""
+    if device.type != "cpu":
+        yield
+        return
+    before = torch.are_deterministic_algorithms_enabled()
+    torch.use_deterministic_algorithms(True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(before)
+
+
 def code_digest() -> str:
     """The package's source, hashed: a checkpoint written by other code is never resumed."""
     package = Path(__file__).resolve().parents[1]
@@ -199,7 +218,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
     steps as if it were killed there (for tests)."""
     from seepp.core.progress import progress_bar
 
-    with distributed() as (rank, world, device):
+    with distributed() as (rank, world, device), deterministic_on_cpu(device):
         if params.batch_size % world:
             raise SeeppError(f"video.batch_size {params.batch_size} must divide among {world} processes")
         batch_size = min(params.batch_size, len(data) - len(data) % world)
