@@ -290,7 +290,6 @@ def test_imagine_command(ci_dataset, ci_video, trained, tmp_path):
     assert not (tmp_path / "bad.gif").exists() and not (tmp_path / "x.gif").exists()
 
 
-@pytest.mark.slow
 def test_training_on_the_cpu_runs_deterministic_algorithms_and_restores_the_setting(ci_video, tmp_path, monkeypatch):
     seen = []
     step = torch.optim.Adam.step
@@ -302,6 +301,7 @@ def test_training_on_the_cpu_runs_deterministic_algorithms_and_restores_the_sett
     assert seen == [True, True] and not torch.are_deterministic_algorithms_enabled()
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
     data = ci_video["data"]
     params = tiny(ci_video["params"], "ecsm", epochs=3, checkpoint_every=2)
