@@ -15,6 +15,7 @@ from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
 from seepp.ocr.evaluate import evaluate
 from seepp.ocr.model import OcrReader
+from seepp.ocr.paste import copy_sources
 from seepp.ocr.train import train_ocr
 
 
@@ -24,7 +25,9 @@ def main():
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
     frames = read_frames(MANIFEST_DIR)
     with tracked_run("ocr", {"seed": params["seed"], "ocr": params["ocr"]}) as run:
-        training = train_ocr(frame_set(frames, train), ocr_params, OCR_DIR, run)
+        training_frames = frame_set(frames, train)
+        training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
+                             copies=copy_sources(frames, train, training_frames))
         test_keyframes = frame_set(frames, test, keyframes_only=True)
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",

@@ -86,12 +86,15 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
     from seepp.ocr.model import OcrReader
+    from seepp.ocr.paste import copy_sources
     from seepp.ocr.train import train_ocr
 
     train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)
     out = tmp_path_factory.mktemp("ocr")
-    summary = train_ocr(frame_set(frames, train), OcrParams.from_params(ci_params), out, show_progress=False)
+    data = frame_set(frames, train)
+    summary = train_ocr(data, OcrParams.from_params(ci_params), out, show_progress=False,
+                        copies=copy_sources(frames, train, data))
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 
 

@@ -16,11 +16,12 @@ from seepp.core.params import OcrParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.data.frames import decode_frame
 from seepp.data.keyframes import frame_set
-from seepp.nn.crops import images_to_tensor
+from seepp.nn.crops import crops_at, images_to_tensor
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment, gaussian_blur
 from seepp.ocr.evaluate import board_scores, evaluate, inventory_scores
 from seepp.ocr.model import Reading, heat_peaks
+from seepp.ocr.paste import copy_letter, copy_sources, paste_copies
 from seepp.sim.camera import object_pixels, slot_pixels
 from seepp.sim.episode import run_episode
 from seepp.sim.scene import sample_scene
@@ -218,3 +219,77 @@ def test_bench_ocr_reports_both_batch_sizes(tiny_ocr, ci_dataset):
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert [r["batch"] for r in rows] == [1, 64] and all(r["frames"] == 8 and r["frames_per_s"] > 0 for r in rows)
+
+
+@pytest.fixture(scope="module")
+def final_copies(ci_dataset):
+    """The ci training videos' final keyframes (4 letters placed), rendered and with every letter
+    replaced by its copy from the first keyframe."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+
+    train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    frames = read_frames(ci_dataset)
+    data = frame_set(frames, train)
+    sources = copy_sources(frames, train, data)
+    images = images_to_tensor(data.images)
+    final = torch.as_tensor(np.nonzero((sources.first >= 0) & ~np.isnan(sources.letters[..., 0]).any(1))[0])
+    return {"data": data, "sources": sources, "images": images, "final": final}
+
+
+def test_copy_sources_name_each_placed_letter_where_it_starts(final_copies):
+    data, sources = final_copies["data"], final_copies["sources"]
+    assert len(final_copies["final"]) >= 10
+    for i in range(len(data)):
+        placed = [cell["letter"] is not None for cell in data.boards[i]]
+        if sources.first[i] < 0:  # not a keyframe, or nothing placed yet
+            assert not data.keyframe[i] or not any(placed)
+            continue
+        first = sources.first[i]
+        assert data.keyframe[first] and all(cell["letter"] is None for cell in data.boards[first])
+        assert list(~np.isnan(sources.letters[i, :, 0])) == placed
+        for slot in np.nonzero(placed)[0]:  # the letter lies there in the first keyframe
+            where = {obj: (row, col) for obj, row, col in data.off_board[first]}
+            cell = data.boards[i][slot]
+            assert np.allclose(sources.letters[i, slot, :2], where[Obj(cell["color"], cell["letter"])], atol=1e-4)
+
+
+def test_a_copied_letter_reads_like_the_rendered_one(final_copies):
+    """Every letter of the final boards copied from where it lay (no jitter, halo or blur): each
+    slot's crop is closer to the rendered letter than the same copy turned a quarter turn or the
+    other way (the angle's sign); and with the augmentation's randomness, nothing away from the
+    slots changes by as much as one 8-bit level."""
+    data, sources, images, final = (final_copies[k] for k in ("data", "sources", "images", "final"))
+    centres = torch.as_tensor(data.slot_pixels[final.numpy()], dtype=torch.float32)
+    letters = torch.as_tensor(sources.letters[final.numpy()])
+    first = images[torch.as_tensor(sources.first[final.numpy()])]
+    rendered = crops_at(images[final], centres)
+
+    def copied(turn_change):
+        out = images[final]
+        for slot in range(4):
+            out = copy_letter(out, first, letters[:, slot, :2], centres[:, slot], turn_change(letters[:, slot, 2]))
+        return crops_at(out, centres)
+
+    error = {name: ((copied(change) - rendered) ** 2).mean((1, 2, 3))
+             for name, change in (("true", lambda t: t), ("quarter", lambda t: t + np.pi / 2), ("sign", lambda t: -t))}
+    for wrong in ("quarter", "sign"):  # per slot; an O looks the same a quarter turn on, so not every one
+        assert (error["true"] < error[wrong]).float().mean() > 0.8, (wrong, error)
+    pasted = paste_copies(images[final], final, images, sources, centres, torch.Generator().manual_seed(0), share=1.0)
+    outside = torch.ones(len(final), 1, 64, 64, dtype=torch.bool)
+    rows, cols = torch.meshgrid(torch.arange(64.0), torch.arange(64.0), indexing="ij")
+    for slot in range(4):  # a copy spans 8 px, its edge soft, grown a pixel, blurred, jittered
+        near = ((rows - centres[:, slot, 0, None, None]) ** 2 + (cols - centres[:, slot, 1, None, None]) ** 2) < 14 ** 2
+        outside &= ~near[:, None]
+    change = (pasted - images[final]).abs().amax(1, keepdim=True)
+    assert change.masked_select(outside).max() < 1 / 255 and change.masked_select(~outside).max() > 0.5
+
+
+def test_copies_are_seeded_and_leave_the_share_alone(final_copies):
+    images, final, sources = final_copies["images"], final_copies["final"], final_copies["sources"]
+    centres = torch.as_tensor(final_copies["data"].slot_pixels[final.numpy()], dtype=torch.float32)
+    args = (images[final], final, images, sources, centres)
+    one = paste_copies(*args, torch.Generator().manual_seed(5))
+    assert torch.equal(one, paste_copies(*args, torch.Generator().manual_seed(5)))
+    assert not torch.equal(one, images[final])
+    assert torch.equal(paste_copies(*args, torch.Generator().manual_seed(5), share=0.0), images[final])

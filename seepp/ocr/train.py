@@ -16,6 +16,7 @@ from seepp.nn import training
 from seepp.nn.crops import crops_at, images_to_tensor
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment
+from seepp.ocr.paste import CopySources, paste_copies
 
 
 def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
@@ -79,9 +80,11 @@ def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str
     return parts
 
 
-def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_progress: bool = True) -> dict:
-    """Train on `data` (augmented per batch, on the CPU) and save to out_dir/ocr.pt. The
-    network trains on CUDA where torch sees a GPU."""
+def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_progress: bool = True,
+              copies: CopySources | None = None) -> dict:
+    """Train on `data` (augmented per batch, on the CPU: with `copies`, placed letters are
+    sometimes drawn as a pixel-moving video model draws them, see `seepp.ocr.paste`) and save
+    to out_dir/ocr.pt. The network trains on CUDA where torch sees a GPU."""
     from seepp.core.progress import progress_bar
 
     torch.manual_seed(params.seed)
@@ -102,7 +105,9 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
             losses = []
             for start in range(0, len(data), params.batch_size):
                 batch = order[start:start + params.batch_size]
-                inputs = augment(images[batch], generator, params.blur_max, params.noise_max)
+                inputs = images[batch] if copies is None else paste_copies(
+                    images[batch], batch, images, copies, targets["centres"][batch, :N_SLOTS], generator)
+                inputs = augment(inputs, generator, params.blur_max, params.noise_max)
                 parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
                                       generator)
                 optimizer.zero_grad()
@@ -117,5 +122,7 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
                 advance()
             epoch_losses.append(float(np.mean(losses)))
     ocr_model.save(net.cpu(), Path(out_dir), {"trained_frames": len(data), "steps": step})
-    return {"frames": len(data), "steps": step, "epoch_losses": [round(v, 5) for v in epoch_losses],
+    return {"frames": len(data), "steps": step,
+            "copied_letter_frames": 0 if copies is None else int((copies.first >= 0).sum()),
+            "epoch_losses": [round(v, 5) for v in epoch_losses],
             "parameters": sum(p.numel() for p in net.parameters())}
