@@ -96,12 +96,13 @@ def test_slot_and_letter_positions_match_the_rendered_pixels(world):
 
 
 def test_heat_peaks_are_local_maxima_refined_between_cells():
-    logits = torch.full((1, 16, 16), -10.0)
+    logits = torch.full((1, 32, 32), -10.0)
     logits[0, 3, 4] = logits[0, 3, 5] = 5.0  # a letter between two cells
     logits[0, 10, 12] = 5.0
+    logits[0, 10, 15] = 4.0  # another 6 px away (table letters can lie that close): a peak of its own
     peaks = heat_peaks(logits)[0]
-    assert peaks.shape == (2, 2)
-    assert sorted(map(tuple, peaks.round(decimals=1).tolist())) == [(13.5, 19.5), (41.5, 49.5)]
+    assert peaks.shape == (3, 2)
+    assert sorted(map(tuple, peaks.round(decimals=1).tolist())) == [(6.5, 9.5), (20.5, 24.5), (20.5, 30.5)]
 
 
 def test_gaussian_blur_matches_scipy_inside_the_border():

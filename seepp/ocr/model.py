@@ -1,10 +1,12 @@
 """The OCR network: one 64x64 frame -> the board's 4 slots and the scene's inventory.
 
 Two parts, as a person would read the scene: find the letters, then read each one.
-- The locator, a small convolutional net over the whole frame, draws 16x16 maps (one
-  cell per 4 pixels): for each board slot, where that slot is (a distribution over the
-  cells: the board's pose varies with the scene, so the reader finds it), and a heat map
-  of where any letter lies, on the board or off it.
+- The locator, a small convolutional net over the whole frame, draws for each board slot
+  a 16x16 map (one cell per 4 pixels) of where that slot is (a distribution over the
+  cells: the board's pose varies with the scene, so the reader finds it), and a 32x32 heat
+  map (one cell per 2 pixels) of where any letter lies, on the board or off it. The heat
+  map is the finer one because table letters can lie 5 px apart, centre to centre: at 4 px
+  cells two such letters fell in neighbouring cells and gave one peak.
 - The glyph reader sees a 16x16-pixel crop around one place and gives the paper's two
   classifiers: the character (26 letters or "empty") and the color (6 or "empty").
 The board reading is the glyph reader on the crops at the 4 slots; the inventory is the
@@ -32,8 +34,10 @@ from seepp.nn.training import load_checkpoint, load_weights
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
 N_LETTER_CLASSES, N_COLOR_CLASSES = len(LETTERS) + 1, len(COLORS) + 1
 OBJECTS = tuple(Obj(color, letter) for letter in LETTERS for color in COLORS)
-CELL = 4  # pixels per cell of the locator's maps
+CELL = 4  # pixels per cell of the locator's slot maps
 CELLS = MODEL_SIZE // CELL
+HEAT_CELL = 2  # pixels per cell of its letter heat map
+HEAT_CELLS = MODEL_SIZE // HEAT_CELL
 CHECKPOINT = "ocr.pt"
 
 
@@ -44,17 +48,20 @@ def _conv(c_in: int, c_out: int, stride: int) -> nn.Sequential:
 class Locator(nn.Module):
     def __init__(self, width: int):
         super().__init__()
-        self.trunk = nn.Sequential(  # 64 -> 32 -> 16 px
-            _conv(3, width // 2, 2), _conv(width // 2, width, 1), _conv(width, width, 2),
-            _conv(width, width, 1), _conv(width, width, 1))
+        self.fine = nn.Sequential(_conv(3, width // 2, 2), _conv(width // 2, width, 1))  # 64 -> 32 px
+        self.coarse = nn.Sequential(_conv(width, width, 2), _conv(width, width, 1), _conv(width, width, 1))  # -> 16
         self.slot_prior = nn.Parameter(torch.zeros(N_SLOTS, CELLS, CELLS))  # where slots usually are
-        self.maps = nn.Conv2d(width, N_SLOTS + 1, 3, padding=1)
+        self.slots = nn.Conv2d(width, N_SLOTS, 3, padding=1)
+        # the heat map sees the coarse features (what is a letter) beside the fine ones (exactly where)
+        self.heat = nn.Sequential(_conv(2 * width, width // 4, 1), nn.Conv2d(width // 4, 1, 1))
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """slot maps [B, 4, 16, 16] (each a distribution over cells), letter heat logits [B, 16, 16]."""
-        maps = self.maps(self.trunk(images - 0.5))
-        slots = (maps[:, :N_SLOTS] + self.slot_prior).flatten(2).softmax(-1).view(-1, N_SLOTS, CELLS, CELLS)
-        return slots, maps[:, N_SLOTS]
+        """slot maps [B, 4, 16, 16] (each a distribution over cells), letter heat logits [B, 32, 32]."""
+        fine = self.fine(images - 0.5)
+        coarse = self.coarse(fine)
+        slots = (self.slots(coarse) + self.slot_prior).flatten(2).softmax(-1).view(-1, N_SLOTS, CELLS, CELLS)
+        heat = self.heat(torch.cat([fine, F.interpolate(coarse, scale_factor=2, mode="nearest")], 1))
+        return slots, heat[:, 0]
 
 
 class GlyphReader(nn.Module):
@@ -71,8 +78,13 @@ class GlyphReader(nn.Module):
         return self.letter(features), self.color(features)
 
 
-def cell_centres() -> torch.Tensor:
-    return torch.arange(CELLS, dtype=torch.float32) * CELL + CELL / 2 - 0.5  # pixel coordinates
+def cell_centres(cell: int = CELL) -> torch.Tensor:
+    return torch.arange(MODEL_SIZE // cell, dtype=torch.float32) * cell + cell / 2 - 0.5  # pixel coordinates
+
+
+def heat_cell(row: float, col: float) -> tuple[int, int]:
+    """The heat map's cell holding a pixel position."""
+    return tuple(min(max(int((p + 0.5) // HEAT_CELL), 0), HEAT_CELLS - 1) for p in (row, col))
 
 
 def expected_position(slot_maps: torch.Tensor) -> torch.Tensor:
@@ -88,15 +100,15 @@ def heat_peaks(heat_logits: torch.Tensor, threshold: float = 0.5) -> list[torch.
     heat = heat_logits.sigmoid()[:, None]
     is_peak = (heat == F.max_pool2d(heat, 3, 1, 1)) & (heat > threshold)
     padded = F.pad(heat, (1, 1, 1, 1))[:, 0]
-    centres = cell_centres().to(heat.device)
-    coords = torch.cat([centres[:1] - CELL, centres, centres[-1:] + CELL])  # of the padded map's cells
+    centres = cell_centres(HEAT_CELL).to(heat.device)
+    coords = torch.cat([centres[:1] - HEAT_CELL, centres, centres[-1:] + HEAT_CELL])  # of the padded map's cells
     peaks = []
     for b in range(heat.shape[0]):
         found = []
         for r, c in torch.nonzero(is_peak[b, 0]).tolist():
             w = padded[b, r:r + 3, c:c + 3]
             peak = torch.stack([(w.sum(1) * coords[r:r + 3]).sum(), (w.sum(0) * coords[c:c + 3]).sum()]) / w.sum()
-            if all((peak - other).abs().max() >= CELL for other in found):
+            if all((peak - other).abs().max() >= HEAT_CELL for other in found):
                 found.append(peak)
         peaks.append(torch.stack(found) if found else torch.zeros(0, 2))
     return peaks

@@ -27,7 +27,7 @@ def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
     colors = torch.full((n, most), ocr_model.EMPTY_COLOR, dtype=torch.long)
     centres = torch.zeros(n, most, 2)
     valid = torch.zeros(n, most, dtype=torch.bool)
-    heat = torch.zeros(n, ocr_model.CELLS, ocr_model.CELLS)
+    heat = torch.zeros(n, ocr_model.HEAT_CELLS, ocr_model.HEAT_CELLS)
     centres[:, :N_SLOTS] = torch.as_tensor(data.slot_pixels, dtype=torch.float32)
     valid[:, :N_SLOTS] = True
     for i in range(n):
@@ -41,8 +41,7 @@ def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
             valid[i, k] = True
         if data.keyframe[i]:  # every letter's centre, on the board or off it
             for row, col in centres[i][valid[i] & (letters[i] != ocr_model.EMPTY_LETTER)].tolist():
-                cell = [min(max(int((p + 0.5) // ocr_model.CELL), 0), ocr_model.CELLS - 1) for p in (row, col)]
-                heat[i, cell[0], cell[1]] = 1
+                heat[i, *ocr_model.heat_cell(row, col)] = 1
     return {"letters": letters, "colors": colors, "centres": centres, "glyph_valid": valid, "heat": heat,
             "heat_valid": torch.as_tensor(data.keyframe), "where": where_targets(centres[:, :N_SLOTS])}
 
