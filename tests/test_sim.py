@@ -117,6 +117,21 @@ def test_keyframes_without_the_path_show_what_the_path_leads_to(world):
             assert differ.mean() < 0.01
 
 
+def test_an_episode_run_without_rendering_leaves_the_letters_where_a_rendered_one_does(world):
+    """The camera only looks: skipping it (what scores a plan by pybullet's board) changes no board
+    and no letter's pose, in either mode."""
+    rng = np.random.default_rng(3)
+    scene = sample_scene("JAZZ", COLORS, UNSEEN, rng)
+    actions = plan_actions(scene.word_objects, sample_order(rng))
+    for dense in (False, True):
+        shown = run_episode(world, scene, actions, 2, dense=dense)
+        shown_poses = [world.letter_pose(i) for i in range(len(scene.placements))]
+        blind = run_episode(world, scene, actions, 2, dense=dense, render=False)
+        assert [f.board for f in blind.frames] == [f.board for f in shown.frames]
+        assert all(f.image is None for f in blind.frames) and shown.frames[-1].image.std() > 1
+        assert [world.letter_pose(i) for i in range(len(scene.placements))] == shown_poses
+
+
 def test_a_reused_world_renders_a_scene_as_a_fresh_one_does(world):
     """The world keeps its table and arm between scenes: nothing of the last scene shows in the next."""
     rng = np.random.default_rng(7)

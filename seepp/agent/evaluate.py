@@ -56,7 +56,7 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
                 return
             key = tuple(plan)
             if key not in executions:
-                executions[key] = execute_in_simulator(world, scene, plan, by_color)
+                executions[key] = execute_in_simulator(world, scene, plan, by_color, keyframes=False)
             acted[way] += executions[key].executed
             successes[way] += executions[key].spells(word)
 

@@ -66,16 +66,17 @@ class Execution:
 
     executed: bool  # False: the plan names an object the scene lacks, or a step that cannot be done
     board: tuple[Obj | None, ...] | None  # pybullet's final board; None: not executed, or two letters in a slot
-    keyframes: np.ndarray | None = None  # [5, H, W, 3] uint8 rendered, when executed
+    keyframes: np.ndarray | None = None  # [5, H, W, 3] uint8, when executed with keyframes rendered
 
     def spells(self, word: str) -> bool:
         return self.board is not None and board_word(list(self.board)) == word
 
 
 def execute_in_simulator(world: World, scene: Scene, actions: list[Action], by_color: bool,
-                         word: str | None = None) -> Execution:
+                         word: str | None = None, keyframes: bool = True) -> Execution:
     """Ground the plan on the scene's objects (see `ground`) and execute it with the scripted policy;
-    with `word`, a plan whose own board does not spell it is not simulated (it cannot succeed)."""
+    with `word`, a plan whose own board does not spell it is not simulated (it cannot succeed);
+    without `keyframes`, nothing is rendered (pybullet's board alone)."""
     grounded = ground(actions, [p.obj for p in scene.placements], by_color)
     if grounded is None:
         return Execution(False, None)
@@ -89,15 +90,16 @@ def execute_in_simulator(world: World, scene: Scene, actions: list[Action], by_c
         return Execution(False, None)
     try:
         episode = run_episode(world, Scene(scene.word, tuple(board), scene.placements, scene.board), grounded, 1,
-                              dense=False, check=False)
+                              dense=False, check=False, render=keyframes)
     except EpisodeFailed:  # pybullet put two letters in one slot: no board to read
         return Execution(True, None)
-    return Execution(True, tuple(episode.frames[-1].board), np.stack([f.image for f in episode.frames]))
+    return Execution(True, tuple(episode.frames[-1].board),
+                     np.stack([f.image for f in episode.frames]) if keyframes else None)
 
 
 def spells_in_simulator(world: World, scene: Scene, actions: list[Action], by_color: bool) -> bool:
     """Execute the plan with the scripted policy on the scene; does pybullet's board spell the word?"""
-    return execute_in_simulator(world, scene, actions, by_color, word=scene.word).spells(scene.word)
+    return execute_in_simulator(world, scene, actions, by_color, word=scene.word, keyframes=False).spells(scene.word)
 
 
 def _evaluate_decoding(planner, world: World, train_words: set[str], test_videos: list[dict],

@@ -39,7 +39,7 @@ class EpisodeFailed(Exception):
 
 @dataclass
 class Frame:
-    image: np.ndarray
+    image: np.ndarray | None  # None when the episode was run without rendering
     action_index: int | None  # None on the initial frame
     keyframe_index: int | None  # 0..4 on keyframes, None on dense-only frames
     board: list[Obj | None]  # what the simulator has in each slot
@@ -141,17 +141,19 @@ def _action_geometry(world: World, scene: Scene, symbolic: list[Obj | None], act
 
 
 def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_action: int,
-                dense: bool = True, check: bool = True) -> Episode:
+                dense: bool = True, check: bool = True, render: bool = True) -> Episode:
     """Execute `actions` in `scene`. Dense: the arm follows its path, frames_per_action frames
     per action, the last being the keyframe. Otherwise only the 5 keyframes, which show the arm
     at home: each action is solved where a keyframe depends on it (IK at the grasp and the
     release, the letter carried rigidly from one to the other) and no path is traced. With
     `check`, EpisodeFailed unless pybullet's final board is the scene's word objects; without,
-    the episode as it went (its last frame's board is pybullet's)."""
+    the episode as it went (its last frame's board is pybullet's). Without `render`, the frames
+    hold no image: a caller that only reads the board skips the camera, most of an episode's time."""
+    image = world.render if render else lambda: None
     world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
     home_pos, home_orn = world.suction_pose()
     home_pos, home_yaw = np.array(home_pos), _yaw_of(world, home_orn)
-    frames = [Frame(world.render(), None, 0, board_state(world, scene))]
+    frames = [Frame(image(), None, 0, board_state(world, scene))]
     index = {p.obj: i for i, p in enumerate(scene.placements)}
     board_area = board_footprint(scene.board)
     symbolic: list[Obj | None] = [None] * N_SLOTS
@@ -162,11 +164,11 @@ def run_episode(world: World, scene: Scene, actions: list[Action], frames_per_ac
         if dense:
             _follow_path(world, letter, grasp, place, home_pos, home_yaw, board_area, frames_per_action,
                          lambda j, carried, k=k: frames.append(Frame(
-                             world.render(), k, k + 1 if j == frames_per_action - 1 else None,
+                             image(), k, k + 1 if j == frames_per_action - 1 else None,
                              board_state(world, scene, carried))))
         else:
             _jump(world, letter, grasp, place, board_area)
-            frames.append(Frame(world.render(), k, k + 1, board_state(world, scene)))
+            frames.append(Frame(image(), k, k + 1, board_state(world, scene)))
     final = frames[-1].board
     if check and final != list(scene.word_objects):
         raise EpisodeFailed(f"board reads {board_word(final)!r}, not {scene.word!r}")
