@@ -168,12 +168,18 @@ def parse_action(text: str) -> Action:
     return _action_from_match(match)
 
 
+def scene_listing(scene: list[Obj]) -> list[Obj]:
+    """The scene's objects in the order the planner's prompt lists them: by letter, then color
+    (so their order says nothing about the word)."""
+    return sorted(scene, key=lambda o: (o.letter, o.color))
+
+
 def planner_prompt(word: str, scene: list[Obj] | None = None) -> str:
     """What the planner is given: the task, and for the scene-aware planner the scene's
-    objects (sorted, so their order says nothing about the word)."""
+    objects (`scene_listing`)."""
     prompt = task_text(word)
     if scene is not None:
-        prompt += f" {SCENE} " + " ".join(obj.planner_text for obj in sorted(scene, key=lambda o: (o.letter, o.color)))
+        prompt += f" {SCENE} " + " ".join(obj.planner_text for obj in scene_listing(scene))
     return f"{prompt} {SEP}"
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import random
 
-from seepp.core.grammar import COLORS, Action, Obj, execute_plan, parse_action, planner_sequence
+from seepp.core.grammar import COLORS, Action, Obj, execute_plan, parse_action, planner_sequence, scene_listing
 from seepp.core.policy import plan_actions, valid_orders
 from seepp.data.manifest import video_objects
 
@@ -20,7 +20,7 @@ def in_listing_order(plan: list[Action], scene: list[Obj]) -> list[Action]:
     a coin flip the planner cannot learn; a rule it reads off its prompt it can (at 16
     epochs, free plans were valid for 55 % of test words with a repeated letter, 98 % of
     the others). Any assignment spells the word: colors are not part of the task."""
-    listing = sorted(scene, key=lambda o: (o.letter, o.color))  # the order planner_prompt lists them in
+    listing = scene_listing(scene)
     moved: dict[Obj, Obj] = {}
     for action in plan:
         same_letter = [o for o in listing if o.letter == action.obj.letter]
