@@ -7,6 +7,8 @@ the board in the pixels.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pybullet
 
@@ -16,6 +18,7 @@ from seepp.sim.world import BOARD_SIZE, CAMERA_EYE, CAMERA_FOV, CAMERA_TARGET, C
 _VIEW = np.array(pybullet.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)).reshape(4, 4).T
 _PROJECTION = np.array(pybullet.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)).reshape(4, 4).T
 _SLOT_Z = BOARD_SIZE[2] + LETTER_THICKNESS / 2  # half-way up a letter lying on the board
+_AXIS = 0.03  # metres along a letter's reading direction, to find its angle in the image
 
 
 def _project(points: np.ndarray, image_size: int) -> np.ndarray:
@@ -38,3 +41,22 @@ def object_pixels(objects: list[dict], image_size: int) -> np.ndarray:
     objects column: where each letter starts)."""
     points = np.array([[o["x"], o["y"], LETTER_THICKNESS / 2] for o in objects]).reshape(-1, 3)
     return _project(points, image_size)
+
+
+def _image_angle(start: np.ndarray, end: np.ndarray) -> float:
+    return math.atan2(end[0] - start[0], end[1] - start[1])
+
+
+def object_angles(objects: list[dict], image_size: int) -> list[float]:
+    """Each table letter's reading direction (its local +x, from the manifests' yaw) in the
+    image, in radians, atan2(d_row, d_col): the angle an upright copy of it must turn by."""
+    start = object_pixels(objects, image_size)
+    tips = object_pixels([{"x": o["x"] + _AXIS * math.cos(o["yaw"]), "y": o["y"] + _AXIS * math.sin(o["yaw"])}
+                          for o in objects], image_size)
+    return [_image_angle(start[i], tips[i]) for i in range(len(objects))]
+
+
+def board_angle(board_pose: dict, image_size: int) -> float:
+    """The board's reading direction (its first slot to its last) in the image, as object_angles."""
+    slots = slot_pixels(board_pose, image_size)
+    return _image_angle(slots[0], slots[N_SLOTS - 1])

@@ -46,14 +46,12 @@ from torch import nn
 from torch.nn import functional as F
 
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
+from seepp.nn.letter_pixels import DISC, letter_mask, move_pixels
 from seepp.video.concepts import ConceptSlots
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState
 
 CELL = 2  # pixels per feature-map cell (64 px frames, 32x32 cells)
-DISC = 8.0  # pixels: a disc this wide around a letter's centre holds all of it (a W at any angle)
-INK_DISTANCE, INK_SOFTNESS = 0.15, 0.03  # RGB distance (0..1 per channel) from the table's color that is a letter
-SEED, GROW = 4.0, 6  # a letter's mask grows from a disc this wide at its middle, this many pixels out
 CROP = 16  # pixels: the glyph reader's view (a board letter is about 9 px tall)
 PROPOSALS = 8  # letters found per frame (6 in a scene)
 READ_SHARE = 0.5  # of the letters in a training batch, those the reader is taught on
@@ -176,29 +174,6 @@ def nearest_cell(points: torch.Tensor, size: int) -> torch.Tensor:
     return cell[..., 0] * size + cell[..., 1]
 
 
-def disc(points: torch.Tensor, size: int, radius: float) -> torch.Tensor:
-    """[N, 2] -> [N, 1, size, size]: a soft disc of `radius` pixels around each point."""
-    axis = torch.arange(size, device=points.device, dtype=torch.float32)
-    rows, cols = torch.meshgrid(axis, axis, indexing="ij")
-    distance = ((rows - points[:, 0, None, None]) ** 2 + (cols - points[:, 1, None, None]) ** 2).sqrt()
-    return torch.sigmoid((radius - distance) / 0.5)[:, None]
-
-
-def copy_letter(image: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
-    """image [N, C, H, W] -> [N, C, H, W]: the pixels around `source` [N, 2] (row, col) moved
-    so that they centre on `target` and turned by `turn` [N] radians (a reading direction at
-    angle a ends at a + turn, angles as atan2(d_row, d_col)). Elsewhere zeros."""
-    size = image.shape[-1]
-    axis = torch.arange(size, device=image.device, dtype=torch.float32)
-    rows, cols = torch.meshgrid(axis, axis, indexing="ij")
-    dy, dx = rows - target[:, 0, None, None], cols - target[:, 1, None, None]
-    cos, sin = torch.cos(-turn)[:, None, None], torch.sin(-turn)[:, None, None]
-    x = source[:, 1, None, None] + cos * dx - sin * dy
-    y = source[:, 0, None, None] + sin * dx + cos * dy
-    grid = torch.stack([(2 * x + 1) / size - 1, (2 * y + 1) / size - 1], -1)
-    return F.grid_sample(image, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
-
-
 def wrap(angle: torch.Tensor) -> torch.Tensor:
     return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
 
@@ -295,26 +270,16 @@ class CopyModel(nn.Module):
         """The letter around `source` moved to `target`, turned by `turn`; its place filled with
         the table's color around it. -> (composite, source mask, target mask).
 
-        The letter's mask starts from what needs no learning: pixels whose color is far from the
-        table's (the median of a ring around the disc), grown from the letter's middle through
-        such pixels only, so a neighbour that does not touch it stays behind. The mask net
-        corrects the color test where it is wrong (shadows, the board's edge): a copy is right
-        from the first step, and the learning is in the details."""
+        The letter's mask starts from what needs no learning (`seepp.nn.letter_pixels`); the mask
+        net corrects its color test where it is wrong (shadows, the board's edge): a copy is
+        right from the first step, and the learning is in the details."""
         size = frame.shape[-1]
-        window = disc(source, size, DISC)
-        ring = (disc(source, size, DISC + 3) - window) > 0.5
-        table = torch.where(ring, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
-        unlike = (frame - table[:, :, None, None]).norm(dim=1, keepdim=True)
         axis = torch.arange(size, device=frame.device, dtype=torch.float32)
         rows, cols = torch.meshgrid(axis, axis, indexing="ij")
         relative = torch.stack([rows - source[:, 0, None, None], cols - source[:, 1, None, None]], 1) / DISC
-        correction = self.mask(torch.cat([frame, window, relative], 1))
-        ink = torch.sigmoid((unlike - INK_DISTANCE) / INK_SOFTNESS + correction) * window
-        held = ink * disc(source, size, SEED)
-        for _ in range(GROW):
-            held = torch.minimum(F.max_pool2d(held, 3, 1, 1), ink)
+        held, table = letter_mask(frame, source, lambda window: self.mask(torch.cat([frame, window, relative], 1)))
         emptied = frame * (1 - held) + table[:, :, None, None] * held
-        moved = copy_letter(torch.cat([frame * held, held], 1), source, target, turn)
+        moved = move_pixels(torch.cat([frame * held, held], 1), source, target, turn)
         placed = moved[:, 3:]
         return emptied * (1 - placed) + moved[:, :3], held, placed
 

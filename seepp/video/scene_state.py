@@ -2,8 +2,8 @@
 
 Training only (imagining never sees it): each video's manifest row gives every letter's
 starting pose, the board's pose and the plan; the plan, executed symbolically, says which
-slot each action fills. Projected through the fixed camera (as the OCR's training targets
-are, `seepp/ocr/geometry.py`), that gives, per keyframe, every letter's pixel position and
+slot each action fills. Projected through the fixed camera (`seepp/sim/camera.py`, as the
+OCR's training targets are), that gives, per keyframe, every letter's pixel position and
 image-plane angle, the board slots' centres, and per action which letter moves where.
 
 Angles are those of a letter's reading direction (its local +x) in the image, in radians,
@@ -12,17 +12,15 @@ atan2(d_row, d_col): a letter upright on the board reads along the board's axis.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from seepp.core.grammar import BOARD, COLORS, LETTERS, N_SLOTS, SLOTS, Action, CSMLabel, Obj, apply_action
-from seepp.sim.camera import object_pixels, slot_pixels
+from seepp.sim.camera import board_angle, object_angles, object_pixels, slot_pixels
 
 RELATIONS = tuple(s.replace(" ", "_") for s in SLOTS) + ("left_of", "right_of")  # what a step's relation names
-_AXIS = 0.03  # metres along a letter's reading direction, to find its angle in the image
 
 
 def action_of(label: CSMLabel) -> Action:
@@ -51,10 +49,6 @@ def glyph_ids(labels: list[CSMLabel]) -> torch.Tensor:
     return torch.tensor(rows, dtype=torch.long).view(len(labels), 4)
 
 
-def _angle(row_col: np.ndarray) -> float:
-    return math.atan2(row_col[1, 0] - row_col[0, 0], row_col[1, 1] - row_col[0, 1])
-
-
 @dataclass
 class SceneState:
     """Per video: objects [N, 5, 6, 5] (row, col, angle, letter index, color index of each
@@ -76,10 +70,8 @@ def video_state(video: dict, image_size: int = 64) -> tuple[np.ndarray, np.ndarr
     board_pose = video["board_pose"]
     slots = slot_pixels(board_pose, image_size)
     start = object_pixels(objects, image_size)
-    tips = object_pixels([{"x": o["x"] + _AXIS * math.cos(o["yaw"]), "y": o["y"] + _AXIS * math.sin(o["yaw"])}
-                          for o in objects], image_size)
-    angles = [_angle(np.stack([start[i], tips[i]])) for i in range(len(objects))]
-    board_angle = _angle(slots[[0, N_SLOTS - 1]])
+    angles = object_angles(objects, image_size)
+    board_direction = board_angle(board_pose, image_size)
     concepts = [f"{o['color']} {o['letter']}" for o in objects]
     ids = [object_ids(c) for c in concepts]
     state = np.zeros((5, len(objects), 5), dtype=np.float32)
@@ -89,7 +81,7 @@ def video_state(video: dict, image_size: int = 64) -> tuple[np.ndarray, np.ndarr
     for k in range(5):
         for i in range(len(objects)):
             if i in placed:
-                state[k, i] = (*slots[placed[i]], board_angle, *ids[i])
+                state[k, i] = (*slots[placed[i]], board_direction, *ids[i])
             else:
                 state[k, i] = (*start[i], angles[i], *ids[i])
         if k == 4:
@@ -102,7 +94,7 @@ def video_state(video: dict, image_size: int = 64) -> tuple[np.ndarray, np.ndarr
         reference = -1 if label.reference == BOARD else concepts.index(label.reference)
         steps[k] = (moved, slot, RELATIONS.index(label.relation), reference)
         placed[moved], board = slot, after
-    return state, slots.astype(np.float32), board_angle, steps
+    return state, slots.astype(np.float32), board_direction, steps
 
 
 def scene_state(videos: list[dict], image_size: int = 64) -> SceneState:
