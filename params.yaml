@@ -38,11 +38,14 @@ ocr:  # trained on the random split's training frames whatever `split` says; sco
   locator_width: 48  # channels of the net that finds the slots and the letters
   glyph_width: 24  # channels of the net that reads one letter (x2, x4 deeper)
   hidden: 128
-  epochs: 5  # over 23440 training keyframes
+  epochs: 8  # over 23440 training frames
   batch_size: 64
   learning_rate: 0.002
   blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
   noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
+  copy_share: 0.75  # of a training keyframe's placed letters, those drawn as ecsm_copy draws them (seepp/ocr/paste.py)
+  copy_soften_max: 0.8  # the most such a copy is blurred (pixels)
+  copy_jitter_px: 1.5  # the most it lands off its slot's centre (pixels)
   eval_blur_sigmas: [0.5, 1.0, 1.5]
 
 text_encoder:  # the frozen text encoder ECSM embeds instructions with

@@ -27,7 +27,7 @@ def main():
     with tracked_run("ocr", {"seed": params["seed"], "ocr": params["ocr"]}) as run:
         training_frames = frame_set(frames, train)
         training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
-                             copies=copy_sources(frames, train, training_frames))
+                             copies=copy_sources(train, training_frames))
         test_keyframes = frame_set(frames, test, keyframes_only=True)
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",

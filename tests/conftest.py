@@ -94,7 +94,7 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     out = tmp_path_factory.mktemp("ocr")
     data = frame_set(frames, train)
     summary = train_ocr(data, OcrParams.from_params(ci_params), out, show_progress=False,
-                        copies=copy_sources(frames, train, data))
+                        copies=copy_sources(train, data))
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 
 

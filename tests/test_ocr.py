@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -232,7 +233,7 @@ def final_copies(ci_dataset):
     train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)
     data = frame_set(frames, train)
-    sources = copy_sources(frames, train, data)
+    sources = copy_sources(train, data)
     images = images_to_tensor(data.images)
     final = torch.as_tensor(np.nonzero((sources.first >= 0) & ~np.isnan(sources.letters[..., 0]).any(1))[0])
     return {"data": data, "sources": sources, "images": images, "final": final}
@@ -276,7 +277,8 @@ def test_a_copied_letter_reads_like_the_rendered_one(final_copies):
              for name, change in (("true", lambda t: t), ("quarter", lambda t: t + np.pi / 2), ("sign", lambda t: -t))}
     for wrong in ("quarter", "sign"):  # per slot; an O looks the same a quarter turn on, so not every one
         assert (error["true"] < error[wrong]).float().mean() > 0.8, (wrong, error)
-    pasted = paste_copies(images[final], final, images, sources, centres, torch.Generator().manual_seed(0), share=1.0)
+    pasted = paste_copies(images[final], final, images, sources, centres, torch.Generator().manual_seed(0),
+                          replace(OcrParams(), copy_share=1.0))
     outside = torch.ones(len(final), 1, 64, 64, dtype=torch.bool)
     rows, cols = torch.meshgrid(torch.arange(64.0), torch.arange(64.0), indexing="ij")
     for slot in range(4):  # a copy spans 8 px, its edge soft, grown a pixel, blurred, jittered
@@ -290,7 +292,8 @@ def test_copies_are_seeded_and_leave_the_share_alone(final_copies):
     images, final, sources = final_copies["images"], final_copies["final"], final_copies["sources"]
     centres = torch.as_tensor(final_copies["data"].slot_pixels[final.numpy()], dtype=torch.float32)
     args = (images[final], final, images, sources, centres)
-    one = paste_copies(*args, torch.Generator().manual_seed(5))
-    assert torch.equal(one, paste_copies(*args, torch.Generator().manual_seed(5)))
+    one = paste_copies(*args, torch.Generator().manual_seed(5), OcrParams())
+    assert torch.equal(one, paste_copies(*args, torch.Generator().manual_seed(5), OcrParams()))
     assert not torch.equal(one, images[final])
-    assert torch.equal(paste_copies(*args, torch.Generator().manual_seed(5), share=0.0), images[final])
+    assert torch.equal(paste_copies(*args, torch.Generator().manual_seed(5), replace(OcrParams(), copy_share=0.0)),
+                       images[final])

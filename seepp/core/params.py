@@ -186,11 +186,15 @@ class OcrParams(Section):
     locator_width: int = option(48, "channels of the net that finds the slots and the letters")
     glyph_width: int = option(24, "channels of the net that reads one letter (x2, x4 deeper)")
     hidden: int = option(128, "the glyph reader's hidden width")
-    epochs: int = option(5, "passes over the training frames")
+    epochs: int = option(8, "passes over the training frames")
     batch_size: int = option(64, "frames per step")
     learning_rate: float = option(0.002, "Adam's peak learning rate")
     blur_max: float = option(1.5, "training blurs half the frames with a Gaussian of sigma up to this (pixels)")
     noise_max: float = option(0.03, "and adds noise of std up to this (images in 0..1)")
+    copy_share: float = option(0.75, "of a training keyframe's placed letters, those drawn as a pixel-moving video "
+                                     "model draws them (seepp.ocr.paste)")
+    copy_soften_max: float = option(0.8, "the most such a copy is blurred, with its mask (pixels)")
+    copy_jitter_px: float = option(1.5, "the most a copy lands off its slot's centre (pixels)")
     eval_blur_sigmas: tuple[float, ...] = option((0.5, 1.0, 1.5), "the blur sigmas the test keyframes are read at")
 
     def __post_init__(self):
@@ -201,6 +205,11 @@ class OcrParams(Section):
                 _fail(f"ocr.{name} must be positive, got {getattr(self, name)}")
         if self.learning_rate <= 0:
             _fail(f"ocr.learning_rate must be positive, got {self.learning_rate}")
+        if not 0 <= self.copy_share <= 1:
+            _fail(f"ocr.copy_share must be a share in [0, 1], got {self.copy_share}")
+        for name in ("copy_soften_max", "copy_jitter_px"):
+            if not 0 <= getattr(self, name) <= 5:
+                _fail(f"ocr.{name} must be pixels in [0, 5], got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

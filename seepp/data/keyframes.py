@@ -29,6 +29,8 @@ class FrameSet:
     keyframe: np.ndarray  # [n] bool: the arm is home and every letter is where the manifests say
     slot_pixels: np.ndarray  # [n, 4, 2]: where the board's slots are (training targets only)
     off_board: list[list[tuple[Obj, float, float]]]  # keyframes: the letters not yet placed, and where
+    video_ids: list[str]  # each frame's video
+    keyframe_index: list[int | None]  # 0..4 on keyframes, None on frames between them
 
     def __len__(self) -> int:
         return len(self.images)
@@ -43,8 +45,8 @@ def frame_set(frames: pa.Table, videos: list[dict], keyframes_only: bool = False
         mask = pc.and_(mask, pc.is_valid(frames["keyframe_index"]))
     chosen = frames.filter(mask)
     by_id = {v["video_id"]: v for v in videos}
-    ids, boards = chosen["video_id"].to_pylist(), chosen["board"].to_pylist()
-    keyframe = np.array([k is not None for k in chosen["keyframe_index"].to_pylist()])
+    ids, boards, keyframe_index = (chosen[c].to_pylist() for c in ("video_id", "board", "keyframe_index"))
+    keyframe = np.array([k is not None for k in keyframe_index])
     scenes, off_board = [], []
     for vid, board, is_key in zip(ids, boards, keyframe):
         video = by_id[vid]
@@ -56,4 +58,4 @@ def frame_set(frames: pa.Table, videos: list[dict], keyframes_only: bool = False
                           if is_key and (obj.color, obj.letter) not in placed])
     slots = {vid: slot_pixels(by_id[vid]["board_pose"], MODEL_SIZE) for vid in set(ids)}
     return FrameSet(decode_frames(chosen["image_png"].to_pylist()), boards, scenes, keyframe,
-                    np.stack([slots[vid] for vid in ids]).reshape(-1, N_SLOTS, 2), off_board)
+                    np.stack([slots[vid] for vid in ids]).reshape(-1, N_SLOTS, 2), off_board, ids, keyframe_index)

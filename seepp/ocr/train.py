@@ -105,7 +105,7 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
             for start in range(0, len(data), params.batch_size):
                 batch = order[start:start + params.batch_size]
                 inputs = images[batch] if copies is None else paste_copies(
-                    images[batch], batch, images, copies, targets["centres"][batch, :N_SLOTS], generator)
+                    images[batch], batch, images, copies, targets["centres"][batch, :N_SLOTS], generator, params)
                 inputs = augment(inputs, generator, params.blur_max, params.noise_max)
                 parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
                                       generator)
