@@ -39,6 +39,15 @@ def test_cache_hits_return_the_same_tensor_without_running_the_encoder(tmp_path)
     assert again._model is None  # answered from the cache on disk
 
 
+def test_a_text_encodes_the_same_whatever_it_was_missed_with(tmp_path):
+    """The cache keeps what was encoded: a warm cache and a cold one must hold the same vectors."""
+    texts = ["the purple F", "the red M", "Spell the word QUIZ", "the yellow Q left of the red M"]
+    together = MiniLMEncoder(cache_dir=tmp_path / "together").encode(texts)
+    apart = MiniLMEncoder(cache_dir=tmp_path / "apart")
+    apart.encode(texts[2:3])
+    assert torch.equal(apart.encode(texts), together)
+
+
 @pytest.mark.slow
 def test_minilm_loads_offline():
     code = ("from seepp.text.encoders import MiniLMEncoder\n"

@@ -54,7 +54,8 @@ class TextEncoder:
         raise NotImplementedError
 
     def _cache_file(self) -> Path:
-        return Path(self.cache_dir) / f"{hashlib.sha256(self.identity.encode()).hexdigest()[:20]}.pt"
+        # "-alone": vectors of texts encoded one at a time (files without it hold batch-encoded ones)
+        return Path(self.cache_dir) / f"{hashlib.sha256(self.identity.encode()).hexdigest()[:20]}-alone.pt"
 
     def _load_cache(self) -> dict[str, torch.Tensor]:
         if self._cache is None:
@@ -72,8 +73,9 @@ class TextEncoder:
         cache = self._load_cache()
         missing = sorted({t for t in texts if t not in cache})
         if missing:
-            with torch.no_grad():
-                cache.update(zip(missing, self._encode(missing).float().cpu()))
+            with torch.no_grad():  # one at a time: in a batch, its other texts move a vector's last bits,
+                # so a warm cache and a cold one would feed a model different vectors
+                cache.update((text, self._encode([text])[0].float().cpu()) for text in missing)
             if self.cache_dir is not None:
                 with atomic_path(self._cache_file()) as tmp:
                     torch.save({"identity": self.identity, "texts": list(cache),
