@@ -182,6 +182,23 @@ def test_a_crop_turned_by_a_letters_angle_shows_it_upright():
     assert ((right - upright) ** 2).mean() < 0.3 * ((wrong - upright) ** 2).mean()
 
 
+def test_the_angle_read_turns_with_the_frame(ci_video):
+    """Whatever the reader's weights, the letter's angle read from the agreed views turns with
+    the frame: a frame turned by a quarter turn reads a quarter turn less. It fails when a view's
+    bins are turned back the wrong way. Real letters of the ci test frames, an untrained model."""
+    torch.manual_seed(0)
+    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    data = ci_video["test_data"]
+    frames = to_float(data.frames[:, 0])
+    points = data.scene_state().objects[:, 0, 0, :2]
+    turned = torch.rot90(frames, 1, (2, 3))  # (row, col) -> (63 - col, row)
+    turned_points = torch.stack([63 - points[:, 1], points[:, 0]], 1)
+    with torch.no_grad():
+        angle = model.read_angle(frames, points)
+        turned_angle = model.read_angle(turned, turned_points)
+    assert wrap(turned_angle - (angle - torch.pi / 2)).abs().max() < 1e-3
+
+
 def test_copy_params_are_checked(ci_params):
     params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
     params["video"]["copy"]["widht"] = 8

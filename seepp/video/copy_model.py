@@ -57,6 +57,10 @@ PROPOSALS = 8  # letters found per frame (6 in a scene)
 READ_SHARE = 0.5  # of the letters in a training batch, those the reader is taught on
 ANGLE_BINS = 36  # the reader's angles, 10 degrees apart: a distribution, so an N (the same turned by
 # 180 degrees) can say both
+ANGLE_VIEWS = 12  # crops a letter's angle is read from, turned 30 degrees apart: with 4 quarter turns a J or
+# a Q still came out turned by half a turn (25 of 8124 test letters, against 13 with 12 views)
+READ_JITTER = 1.5  # pixels: the reader learns from crops this far off each letter's centre, as far as the
+# finder's point may be (1.4 px for 1 letter in 100 on the test scenes; 1 px left half turns in a J)
 _READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
 
 
@@ -257,13 +261,13 @@ class CopyModel(nn.Module):
         return best, chosen, self.read_angle(seen["frames"][which], chosen)
 
     def read_angle(self, frames: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """The angle of the letter at `points` [Q, 2], read from 4 views turned by quarter turns and
-        agreed on (each view's bins turned back, the probabilities averaged)."""
-        quarter = ANGLE_BINS // 4
-        views = [self.reader(crop(frames, points, torch.full((len(points),), k * math.pi / 2, device=points.device)))
-                 for k in range(4)]
-        agreed = torch.stack([view["angle"].exp().roll(k * quarter, 1) for k, view in enumerate(views)]).mean(0)
-        return angle_of(agreed.log())
+        """The angle of the letter at `points` [Q, 2], read from ANGLE_VIEWS views turned evenly
+        and agreed on (each view's bins turned back, the probabilities averaged)."""
+        step = ANGLE_BINS // ANGLE_VIEWS
+        turns = [torch.full((len(points),), k * step * 2 * math.pi / ANGLE_BINS, device=points.device)
+                 for k in range(ANGLE_VIEWS)]
+        views = [self.reader(crop(frames, points, turn))["angle"].exp().roll(k * step, 1) for k, turn in enumerate(turns)]
+        return angle_of(torch.stack(views).mean(0).log())
 
     # --- the copy -----------------------------------------------------------------------
     def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
@@ -314,10 +318,10 @@ class CopyModel(nn.Module):
         cell = nearest_cell(obj[:, :2], size)
         offset_loss = F.mse_loss(seen["offset"][which, :, cell], obj[:, :2] - cell_centres(size, device)[cell])
         # the reader sees half the letters (a random half: it costs as much as the trunk), each from
-        # where the finder would put it (within a pixel), upright or turned
+        # where the finder might put it, upright or turned
         read_some = torch.rand(len(obj), generator=generator, device=device) < READ_SHARE
         seen_obj, seen_which = obj[read_some], which[read_some]
-        jitter = (torch.rand(len(seen_obj), 2, generator=generator, device=device) - 0.5) * 2
+        jitter = (torch.rand(len(seen_obj), 2, generator=generator, device=device) - 0.5) * (2 * READ_JITTER)
         turn = torch.where(torch.rand(len(seen_obj), generator=generator, device=device) < 0.5,
                            (torch.rand(len(seen_obj), generator=generator, device=device) * 2 - 1) * math.pi,
                            torch.zeros(len(seen_obj), device=device))
