@@ -203,7 +203,7 @@ def test_the_font_template_turns_back_a_letter_read_by_half_a_turn(ci_video):
     """Every table letter of the ci training scenes' first keyframes at its true place, an untrained
     model (its mask the color test alone): told its true angle turned by half a turn, the
     template turns it back if the letter reads differently that way (an L, not an O); told
-    its true angle, it keeps it."""
+    its true angle, such a letter keeps it (one that reads the same both ways may flip)."""
     torch.manual_seed(0)
     model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
     data = ci_video["data"]
@@ -215,8 +215,8 @@ def test_the_font_template_turns_back_a_letter_read_by_half_a_turn(ci_video):
     with torch.no_grad():
         kept = model.settle_half_turn(frames, objects[:, :2], angle, letters)
         turned_back = model.settle_half_turn(frames, objects[:, :2], wrap(angle + torch.pi), letters)
-    assert wrap(kept - angle).abs().max() < 1e-5
     assert asymmetric.sum() >= 40
+    assert wrap(kept - angle)[asymmetric].abs().max() < 1e-5
     back = wrap(turned_back - angle).abs() < 1e-4
     assert back[asymmetric].float().mean() >= 0.9
 
