@@ -40,13 +40,13 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
     clean.inventory.exact_match: 95  # 98.37: what the loop starts from (94.59 with 4 px heat cells, 5 epochs)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 98.46 (95 % Wilson 98.15-98.71 over 7456 slots); chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy: 98.67 (95 % Wilson 98.39-98.91 over 7456 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.953)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
-    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000837 against copying's 0.006399
+    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000873 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
-    success.imagined_k8.success: 87  # 93.13: the imagination check at K = 8 (issue 20's target: 95)
+    success.imagined_k8.success: 87  # 93.78: the imagination check at K = 8 (issue 20's target: 95)
     success.free_plan.success: {below: success.imagined_k8.success}  # imagining must not lose to the greedy free
-    # plan alone, from pixels: 92.06 against 93.13 since the OCR's 2 px heat cells (84.98 against 87.12 before, when
-    # this asked for 2 % less; the inventory of the initial frame lifted both, the free plan more)
+    # plan alone, from pixels: 92.06 against 93.78 (93.13 with 4 angle views; 84.98 against 87.12 before the OCR's
+    # 2 px heat cells, when this asked for 2 % less: the inventory of the initial frame lifted both, the free plan more)

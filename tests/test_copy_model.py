@@ -191,8 +191,9 @@ def test_the_angle_read_turns_with_the_frame(ci_video):
     data = ci_video["test_data"]
     frames = to_float(data.frames[:, 0])
     points = data.scene_state().objects[:, 0, 0, :2]
-    turned = torch.rot90(frames, 1, (2, 3))  # (row, col) -> (63 - col, row)
-    turned_points = torch.stack([63 - points[:, 1], points[:, 0]], 1)
+    last = frames.shape[-1] - 1
+    turned = torch.rot90(frames, 1, (2, 3))  # (row, col) -> (last - col, row)
+    turned_points = torch.stack([last - points[:, 1], points[:, 0]], 1)
     with torch.no_grad():
         angle = model.read_angle(frames, points)
         turned_angle = model.read_angle(turned, turned_points)
