@@ -200,6 +200,28 @@ def test_the_angle_read_turns_with_the_frame(ci_video):
     assert wrap(turned_angle - (angle - torch.pi / 2)).abs().max() < 1e-3
 
 
+def test_the_font_template_turns_back_a_letter_read_by_half_a_turn(ci_video):
+    """Every table letter of the ci training scenes' first keyframes at its true place, an untrained
+    model (its mask the color test alone): told its true angle turned by half a turn, the
+    template turns it back if the letter reads differently that way (an L, not an O); told
+    its true angle, such a letter keeps it (one that reads the same both ways may flip)."""
+    torch.manual_seed(0)
+    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    data = ci_video["data"]
+    objects = data.scene_state().objects[:, 0]  # [N, 6, 5]
+    frames = to_float(data.frames[:, 0])[:, None].expand(-1, objects.shape[1], -1, -1, -1).flatten(0, 1)
+    objects = objects.flatten(0, 1)
+    letters, angle = objects[:, 3].long(), objects[:, 2]
+    asymmetric = torch.tensor([LETTERS[int(i)] not in "HINOSXZ" for i in letters])
+    with torch.no_grad():
+        kept = model.settle_half_turn(frames, objects[:, :2], angle, letters)
+        turned_back = model.settle_half_turn(frames, objects[:, :2], wrap(angle + torch.pi), letters)
+    assert asymmetric.sum() >= 40
+    assert wrap(kept - angle)[asymmetric].abs().max() < 1e-5
+    back = wrap(turned_back - angle).abs() < 1e-4
+    assert back[asymmetric].float().mean() >= 0.9
+
+
 def test_copy_params_are_checked(ci_params):
     params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
     params["video"]["copy"]["widht"] = 8

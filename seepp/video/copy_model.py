@@ -17,7 +17,9 @@ reference), one step is:
    (e_object its text embedding). The reader's terms are the visual prior: it also learns
    from font-rendered letters pasted into the training frames (`glyph_prior.py`), so it
    knows letters no training scene shows. The best one is where the letter is, and the
-   reader's angle says how it lies.
+   reader's angle says how it lies; where the named letter's font template fits the letter's
+   ink better turned by half a turn, the template settles it (a rare letter's orientation is
+   learned poorly from scenes).
 3. **Where to place.** The relation phrase picks one of 6 relations (a slot, or left/right
    of); for "left of the green R" the reference phrase scores the 4 located slots the same
    way and the target is the slot beside the best one.
@@ -40,6 +42,7 @@ Imagining uses only the frame and the instruction: the finders' answers drive th
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import torch
 from torch import nn
@@ -48,6 +51,7 @@ from torch.nn import functional as F
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.nn.letter_pixels import DISC, letter_mask, move_pixels
 from seepp.video.concepts import ConceptSlots
+from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState
 
@@ -59,6 +63,10 @@ ANGLE_BINS = 36  # the reader's angles, 10 degrees apart: a distribution, so an 
 # 180 degrees) can say both
 ANGLE_VIEWS = 12  # crops a letter's angle is read from, turned 30 degrees apart: with 4 quarter turns a J or
 # a Q still came out turned by half a turn (25 of 8124 test letters, against 13 with 12 views)
+HALF_TURN_MARGIN = 0.02  # soft IoU by which the named letter's font template must fit its ink better turned
+# by half a turn to overrule the reader's angle: a Q's tail is worth 0.045. A letter that reads the same both
+# ways (H, I, N, O, S, X, Z) may flip either way, and looks the same
+TEMPLATE_SHIFTS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # pixels, each axis: how far the finder's point may be off centre
 READ_JITTER = 1.5  # pixels: the reader learns from crops this far off each letter's centre, as far as the
 # finder's point may be (1.4 px for 1 letter in 100 on the test scenes; 1 px left half turns in a J)
 _READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
@@ -125,6 +133,29 @@ def crop(frames: torch.Tensor, centres: torch.Tensor, turn: torch.Tensor) -> tor
     y = centres[:, 0, None, None] + sin * dx + cos * dy
     grid = torch.stack([(2 * x + 1) / size - 1, (2 * y + 1) / size - 1], -1)
     return F.grid_sample(frames, grid, mode="bilinear", padding_mode="border", align_corners=False)
+
+
+@cache
+def letter_templates(size: int) -> torch.Tensor:
+    """[26, CROP, CROP]: each letter upright in the scene's font, as `crop` shows a letter at its
+    centre in a `size` px frame (alpha 0..1)."""
+    low, high = size // 2 - SPRITE // 2, size // 2 + SPRITE // 2 + 1  # the sprite centred on pixel size // 2
+    frames = torch.zeros(len(LETTERS), 1, size, size)
+    for i, letter in enumerate(LETTERS):
+        frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, SCENE_FONT, letter_pixels(size), 0.0))
+    return crop(frames, torch.full((len(LETTERS), 2), float(size // 2)), torch.zeros(len(LETTERS)))[:, 0]
+
+
+def template_fit(held: torch.Tensor, points: torch.Tensor, turn: torch.Tensor, templates: torch.Tensor) -> torch.Tensor:
+    """[Q]: how well the mask `held` [Q, 1, H, W], viewed around `points` [Q, 2] turned by `turn` [Q],
+    matches `templates` [Q, CROP, CROP] (soft IoU), at the best of TEMPLATE_SHIFTS."""
+    fits = []
+    for dy in TEMPLATE_SHIFTS:
+        for dx in TEMPLATE_SHIFTS:
+            view = crop(held, points + torch.tensor([dy, dx], device=points.device), turn)[:, 0]
+            overlap = torch.minimum(view, templates).sum((1, 2))
+            fits.append(overlap / torch.maximum(view, templates).sum((1, 2)).clamp(min=1e-6))
+    return torch.stack(fits).amax(0)
 
 
 def _bin_centres(device) -> torch.Tensor:
@@ -266,22 +297,39 @@ class CopyModel(nn.Module):
         step = ANGLE_BINS // ANGLE_VIEWS
         turns = [torch.full((len(points),), k * step * 2 * math.pi / ANGLE_BINS, device=points.device)
                  for k in range(ANGLE_VIEWS)]
-        views = [self.reader(crop(frames, points, turn))["angle"].exp().roll(k * step, 1) for k, turn in enumerate(turns)]
+        views = [self.reader(crop(frames, points, turn))["angle"].exp().roll(k * step, 1)
+                 for k, turn in enumerate(turns)]
         return angle_of(torch.stack(views).mean(0).log())
 
-    # --- the copy -----------------------------------------------------------------------
-    def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
-        """The letter around `source` moved to `target`, turned by `turn`; its place filled with
-        the table's color around it. -> (composite, source mask, target mask).
+    def settle_half_turn(self, frames: torch.Tensor, points: torch.Tensor, angle: torch.Tensor,
+                         letters: torch.Tensor) -> torch.Tensor:
+        """The reader's `angle` [Q] of the letter at `points` [Q, 2], or the same turned by half a
+        turn where the named letter's (`letters` [Q]) font template fits the letter's ink better
+        that way. The reader learns each letter's orientation from the scenes, and a rare one's
+        poorly (a J or a Q came out turned by half a turn); the template knows every letter's
+        shape, and a letter that reads the same both ways fits both equally and keeps its angle."""
+        held, _ = self.letter_mask(frames, points)
+        templates = letter_templates(frames.shape[-1]).to(frames.device)[letters]
+        fit, turned_fit = (template_fit(held, points, angle + k * math.pi, templates) for k in (0, 1))
+        return torch.where(turned_fit > fit + HALF_TURN_MARGIN, wrap(angle + math.pi), angle)
 
-        The letter's mask starts from what needs no learning (`seepp.nn.letter_pixels`); the mask
-        net corrects its color test where it is wrong (shadows, the board's edge): a copy is
-        right from the first step, and the learning is in the details."""
+    # --- the copy -----------------------------------------------------------------------
+    def letter_mask(self, frame: torch.Tensor, source: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The mask [N, 1, H, W] of the letter around `source` [N, 2] and the table's color [N, 3].
+
+        It starts from what needs no learning (`seepp.nn.letter_pixels`); the mask net corrects
+        its color test where it is wrong (shadows, the board's edge): a copy is right from the
+        first step, and the learning is in the details."""
         size = frame.shape[-1]
         axis = torch.arange(size, device=frame.device, dtype=torch.float32)
         rows, cols = torch.meshgrid(axis, axis, indexing="ij")
         relative = torch.stack([rows - source[:, 0, None, None], cols - source[:, 1, None, None]], 1) / DISC
-        held, table = letter_mask(frame, source, lambda window: self.mask(torch.cat([frame, window, relative], 1)))
+        return letter_mask(frame, source, lambda window: self.mask(torch.cat([frame, window, relative], 1)))
+
+    def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
+        """The letter around `source` moved to `target`, turned by `turn`; its place filled with
+        the table's color around it. -> (composite, source mask, target mask)."""
+        held, table = self.letter_mask(frame, source)
         emptied = frame * (1 - held) + table[:, :, None, None] * held
         moved = move_pixels(torch.cat([frame * held, held], 1), source, target, turn)
         placed = moved[:, 3:]
@@ -368,6 +416,7 @@ class CopyModel(nn.Module):
         which = torch.arange(n, device=frame.device)
         _, source, angle = self.best_match(seen, which, self.candidates(seen, which, vectors[:, 1]), glyphs[:, :2],
                                            vectors[:, 1])
+        angle = self.settle_half_turn(frame, source, angle, glyphs[:, 0])
         slots = self.slots(seen)
         board_angle = torch.atan2(slots[:, -1, 0] - slots[:, 0, 0], slots[:, -1, 1] - slots[:, 0, 1])
         relation = self.relation(vectors[:, 2]).argmax(1)

@@ -23,6 +23,7 @@ from seepp.sim.camera import object_pixels
 from seepp.sim.world import LETTER_HEIGHT, RGB
 from seepp.text.glyph_clip import FONT_DIR, TRAIN_FONTS
 
+SCENE_FONT = "DejaVuSans-Bold.ttf"  # the font seepp/sim/glyphs.py extrudes the scene's letters from
 SPRITE = 17  # pixels (64 px frames): room for a W at any angle
 ANGLES = 24
 CLEARANCE = 10.0  # pixels between a pasted letter's centre and any other letter's
@@ -35,7 +36,7 @@ def letter_pixels(image_size: int = 64) -> float:
     return float(np.linalg.norm(ends[1] - ends[0]))
 
 
-def _sprite(letter: str, font_file: str, cap: float, angle: float) -> np.ndarray:
+def sprite(letter: str, font_file: str, cap: float, angle: float) -> np.ndarray:
     """Alpha [SPRITE, SPRITE] in 0..1: the letter centred on its bounding box, cap height
     `cap` pixels, its reading direction at `angle` (atan2(d_row, d_col)) in the image."""
     big = SPRITE * _SCALE
@@ -58,7 +59,7 @@ class GlyphPaster:
         self.image_size = image_size
         cap = letter_pixels(image_size)
         self.angles = torch.arange(ANGLES) * (2 * math.pi / ANGLES) - math.pi
-        self.sprites = torch.from_numpy(np.stack([[[_sprite(letter, font, cap, float(a)) for a in self.angles]
+        self.sprites = torch.from_numpy(np.stack([[[sprite(letter, font, cap, float(a)) for a in self.angles]
                                                    for font in fonts] for letter in LETTERS]))
         self.colors = torch.tensor([RGB[c] for c in COLORS])
 
