@@ -9,11 +9,12 @@ import pytest
 import torch
 
 from seepp.core.errors import SeeppError
-from seepp.core.grammar import LETTERS, parse_action
+from seepp.core.grammar import COLORS, LETTERS, parse_action
 from seepp.core.params import VideoParams
+from seepp.nn.letter_pixels import letter_mask, move_pixels
 from seepp.evaluation.plan_scores import planned_boards
 from seepp.video.conditioning import Conditioner
-from seepp.video.copy_model import PROPOSALS, crop, wrap
+from seepp.video.copy_model import PROPOSALS, angle_of, crop, wrap
 from seepp.video.data import to_float
 from seepp.video.glyph_prior import GlyphPaster, letter_pixels
 from seepp.video.imagine import VideoPredictor, imagine
@@ -195,16 +196,20 @@ def test_the_angle_read_turns_with_the_frame(ci_video):
     turned = torch.rot90(frames, 1, (2, 3))  # (row, col) -> (last - col, row)
     turned_points = torch.stack([last - points[:, 1], points[:, 0]], 1)
     with torch.no_grad():
-        angle = model.read_angle(frames, points)
-        turned_angle = model.read_angle(turned, turned_points)
-    assert wrap(turned_angle - (angle - torch.pi / 2)).abs().max() < 1e-3
+        read = model.read_views(frames, points)
+        turned_read = model.read_views(turned, turned_points)
+    assert wrap(angle_of(turned_read["angle"]) - (angle_of(read["angle"]) - torch.pi / 2)).abs().max() < 1e-3
+    # a quarter turn is one of the views: the letter and color read the same, whatever the weights
+    assert torch.allclose(turned_read["letter"], read["letter"], atol=1e-4)
+    assert torch.allclose(turned_read["color"], read["color"], atol=1e-4)
 
 
-def test_the_font_template_turns_back_a_letter_read_by_half_a_turn(ci_video):
+def test_the_font_template_turns_back_a_letter_read_turned(ci_video):
     """Every table letter of the ci training scenes' first keyframes at its true place, an untrained
-    model (its mask the color test alone): told its true angle turned by half a turn, the
-    template turns it back if the letter reads differently that way (an L, not an O); told
-    its true angle, such a letter keeps it (one that reads the same both ways may flip)."""
+    model (its mask the color test alone): told its true angle turned by a quarter, half or three
+    quarters of a turn, the template turns it back if the letter reads differently that way (an
+    L, not an O); told its true angle, such a letter keeps it (one that reads the same turned may
+    turn)."""
     torch.manual_seed(0)
     model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
     data = ci_video["data"]
@@ -213,13 +218,49 @@ def test_the_font_template_turns_back_a_letter_read_by_half_a_turn(ci_video):
     objects = objects.flatten(0, 1)
     letters, angle = objects[:, 3].long(), objects[:, 2]
     asymmetric = torch.tensor([LETTERS[int(i)] not in "HINOSXZ" for i in letters])
-    with torch.no_grad():
-        kept = model.settle_half_turn(frames, objects[:, :2], angle, letters)
-        turned_back = model.settle_half_turn(frames, objects[:, :2], wrap(angle + torch.pi), letters)
     assert asymmetric.sum() >= 40
-    assert wrap(kept - angle)[asymmetric].abs().max() < 1e-5
-    back = wrap(turned_back - angle).abs() < 1e-4
-    assert back[asymmetric].float().mean() >= 0.9
+    with torch.no_grad():
+        kept = model.settle_turn(frames, objects[:, :2], angle, letters)
+        assert wrap(kept - angle)[asymmetric].abs().max() < 1e-5
+        for quarters in (1, 2, 3):
+            turned_back = model.settle_turn(frames, objects[:, :2], wrap(angle + quarters * torch.pi / 2), letters)
+            back = wrap(turned_back - angle).abs() < 1e-4
+            assert back[asymmetric].float().mean() >= 0.9, quarters
+
+
+def test_a_letter_touching_one_of_another_color_is_lifted_alone(ci_video):
+    """The first table letter of each ci training scene's first keyframe, with the scene's second letter
+    pasted against its right side (its own pixels, moved to 7 px beside it). Where the two colors are
+    far apart and the color test alone grows into the neighbour, the copy model's mask, kept to the
+    letter's own color, leaves most of the neighbour behind; on the frame as rendered it lifts the
+    letter as whole as the color test does. Near colors (yellow and orange, red and orange, blue
+    and purple) lie within a letter's own shading, and are not told apart. An untrained model: its
+    mask net starts at adding nothing."""
+    near = {frozenset(pair) for pair in (("yellow", "orange"), ("red", "orange"), ("blue", "purple"))}
+    torch.manual_seed(0)
+    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    data = ci_video["data"]
+    objects = data.scene_state().objects[:, 0]  # [N, 6, 5]
+    frames = to_float(data.frames[:, 0])
+    letter, neighbour = objects[:, 0], objects[:, 1]
+    neighbour_mask, _ = letter_mask(frames, neighbour[:, :2])
+    beside = letter[:, :2] + torch.tensor([0.0, 7.0])
+    pasted = move_pixels(torch.cat([frames * neighbour_mask, neighbour_mask], 1), neighbour[:, :2], beside,
+                         torch.zeros(len(frames)))
+    touching = frames * (1 - pasted[:, 3:]) + pasted[:, :3]
+    with torch.no_grad():
+        alone, _ = letter_mask(touching, letter[:, :2])
+        kept, _ = model.letter_mask(touching, letter[:, :2])
+        whole, _ = letter_mask(frames, letter[:, :2])
+        kept_whole, _ = model.letter_mask(frames, letter[:, :2])
+    neighbours = (pasted[:, 3:] > 0.5).float()
+    grown_alone, grown_kept = ((mask * neighbours).sum((1, 2, 3)) for mask in (alone, kept))
+    apart = torch.tensor([COLORS[int(a)] != COLORS[int(b)] and frozenset((COLORS[int(a)], COLORS[int(b)])) not in near
+                          for a, b in zip(letter[:, 4], neighbour[:, 4])])
+    grown = apart & (grown_alone > 5)
+    assert grown.sum() >= 5
+    assert (grown_kept[grown] < 0.5 * grown_alone[grown]).float().mean() >= 0.9
+    assert (kept_whole.sum((1, 2, 3)) >= 0.9 * whole.sum((1, 2, 3))).float().mean() >= 0.9
 
 
 def test_copy_params_are_checked(ci_params):

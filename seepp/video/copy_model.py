@@ -17,9 +17,11 @@ reference), one step is:
    (e_object its text embedding). The reader's terms are the visual prior: it also learns
    from font-rendered letters pasted into the training frames (`glyph_prior.py`), so it
    knows letters no training scene shows. The best one is where the letter is, and the
-   reader's angle says how it lies; where the named letter's font template fits the letter's
-   ink better turned by half a turn, the template settles it (a rare letter's orientation is
-   learned poorly from scenes).
+   reader's angle says how it lies. The reader reads each letter from 12 views turned evenly
+   and agreed on, so a letter lying turned is read where a view stands it upright; where the
+   named letter's font template fits the letter's ink better turned by a quarter, half or three
+   quarters of a turn, the template settles it (a rare letter's orientation is learned poorly
+   from scenes).
 3. **Where to place.** The relation phrase picks one of 6 relations (a slot, or left/right
    of); for "left of the green R" the reference phrase scores the 4 located slots the same
    way and the target is the slot beside the best one.
@@ -49,26 +51,34 @@ from torch import nn
 from torch.nn import functional as F
 
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
-from seepp.nn.letter_pixels import DISC, letter_mask, move_pixels
+from seepp.data.frames import MODEL_SIZE
+from seepp.nn.crops import CROP, crops_at  # the glyph reader's view (a board letter is about 9 px tall)
+from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, disc, letter_mask, move_pixels
 from seepp.video.concepts import ConceptSlots
 from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState
 
 CELL = 2  # pixels per feature-map cell (64 px frames, 32x32 cells)
-CROP = 16  # pixels: the glyph reader's view (a board letter is about 9 px tall)
 PROPOSALS = 8  # letters found per frame (6 in a scene)
 READ_SHARE = 0.5  # of the letters in a training batch, those the reader is taught on
 ANGLE_BINS = 36  # the reader's angles, 10 degrees apart: a distribution, so an N (the same turned by
 # 180 degrees) can say both
 ANGLE_VIEWS = 12  # crops a letter's angle is read from, turned 30 degrees apart: with 4 quarter turns a J or
 # a Q still came out turned by half a turn (25 of 8124 test letters, against 13 with 12 views)
-HALF_TURN_MARGIN = 0.02  # soft IoU by which the named letter's font template must fit its ink better turned
-# by half a turn to overrule the reader's angle: a Q's tail is worth 0.045. A letter that reads the same both
-# ways (H, I, N, O, S, X, Z) may flip either way, and looks the same
+TURN_MARGIN = 0.02  # soft IoU by which the named letter's font template must fit its ink better turned
+# by a quarter, half or three quarters of a turn to overrule the reader's angle: a Q's tail is worth 0.045.
+# A letter that reads the same turned (H, I, N, O, S, X, Z by half a turn) may turn, and looks the same
 TEMPLATE_SHIFTS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # pixels, each axis: how far the finder's point may be off centre
+FOREIGN_INK, FOREIGN_SOFTNESS = 0.2, 0.01  # RGB distance from every mix of a letter's ink and the table's
+# colors that is another letter's, and how sharp the cut. A letter's own shading strays up to 0.18 (1 pixel
+# in 100 on the test scenes), a touching neighbour of a color far from it lies some 0.4 off, while yellow
+# and orange, red and orange, blue and purple are not told apart. Along the test videos' true plans, 0.2
+# left 8 imagined boards wrong, a cut at 0.05 or 0.12 10 to 19 (the letters' own shading cut), and the
+# color test alone 15
+SURE_INK = INK_DISTANCE + 0.1  # RGB distance from the table's color past which a pixel surely is ink
 READ_JITTER = 1.5  # pixels: the reader learns from crops this far off each letter's centre, as far as the
-# finder's point may be (1.4 px for 1 letter in 100 on the test scenes; 1 px left half turns in a J)
+# finder's point may be (1.4 px for 1 letter in 100 on the test scenes)
 _READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
 
 
@@ -123,27 +133,21 @@ class Reader(nn.Module):
 
 
 def crop(frames: torch.Tensor, centres: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
-    """frames [Q, 3, H, W] -> [Q, 3, CROP, CROP] around centres [Q, 2], the view turned by `turn`:
+    """frames [Q, C, 64, 64] -> [Q, C, CROP, CROP] around centres [Q, 2], the view turned by `turn`:
     a letter lying at angle a shows at a - turn."""
-    size = frames.shape[-1]
-    offsets = torch.arange(CROP, device=frames.device, dtype=torch.float32) - (CROP - 1) / 2
-    dy, dx = torch.meshgrid(offsets, offsets, indexing="ij")
-    cos, sin = torch.cos(turn)[:, None, None], torch.sin(turn)[:, None, None]
-    x = centres[:, 1, None, None] + cos * dx - sin * dy
-    y = centres[:, 0, None, None] + sin * dx + cos * dy
-    grid = torch.stack([(2 * x + 1) / size - 1, (2 * y + 1) / size - 1], -1)
-    return F.grid_sample(frames, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    return crops_at(frames, centres[:, None], -turn[:, None])
 
 
 @cache
-def letter_templates(size: int) -> torch.Tensor:
+def letter_templates() -> torch.Tensor:
     """[26, CROP, CROP]: each letter upright in the scene's font, as `crop` shows a letter at its
-    centre in a `size` px frame (alpha 0..1)."""
-    low, high = size // 2 - SPRITE // 2, size // 2 + SPRITE // 2 + 1  # the sprite centred on pixel size // 2
-    frames = torch.zeros(len(LETTERS), 1, size, size)
+    centre in a frame (alpha 0..1)."""
+    centre = MODEL_SIZE // 2
+    low, high = centre - SPRITE // 2, centre + SPRITE // 2 + 1  # the sprite centred on pixel `centre`
+    frames = torch.zeros(len(LETTERS), 1, MODEL_SIZE, MODEL_SIZE)
     for i, letter in enumerate(LETTERS):
-        frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, SCENE_FONT, letter_pixels(size), 0.0))
-    return crop(frames, torch.full((len(LETTERS), 2), float(size // 2)), torch.zeros(len(LETTERS)))[:, 0]
+        frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, SCENE_FONT, letter_pixels(MODEL_SIZE), 0.0))
+    return crop(frames, torch.full((len(LETTERS), 2), float(centre)), torch.zeros(len(LETTERS)))[:, 0]
 
 
 def template_fit(held: torch.Tensor, points: torch.Tensor, turn: torch.Tensor, templates: torch.Tensor) -> torch.Tensor:
@@ -156,6 +160,33 @@ def template_fit(held: torch.Tensor, points: torch.Tensor, turn: torch.Tensor, t
             overlap = torch.minimum(view, templates).sum((1, 2))
             fits.append(overlap / torch.maximum(view, templates).sum((1, 2)).clamp(min=1e-6))
     return torch.stack(fits).amax(0)
+
+
+def foreign_ink(frame: torch.Tensor, source: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+    """[N, 1, H, W] logits against pixels of another letter's color: how far each pixel lies from
+    every mix of the letter's own ink color (the median of the sure ink at its middle) and the
+    table's color `table` [N, 3] at any shading (a + b with a, b >= 0 of the two), beyond
+    FOREIGN_INK. A neighbour of another color lies off it, so a letter touching one is lifted
+    alone (the color test alone took an L's blue neighbour with it, and left the L in pieces).
+    Not the plane the two colors span: yellow lies on blue's and the table's. No sure ink at the
+    middle: nothing against."""
+    n, _, height, width = frame.shape
+    unlike = (frame - table[:, :, None, None]).norm(dim=1, keepdim=True)
+    sure = (disc(source, width, SEED) > 0.5) & (unlike > SURE_INK)
+    ink = torch.where(sure, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
+    colors = torch.stack([ink, table], 2)  # [N, 3, 2]
+    pixels = frame.flatten(2)  # [N, 3, P]
+    gram = colors.transpose(1, 2) @ colors + 1e-6 * torch.eye(2, device=frame.device)
+    weights = torch.linalg.solve(gram, colors.transpose(1, 2) @ pixels)  # [N, 2, P]: the nearest mix
+
+    def along(color: torch.Tensor) -> torch.Tensor:  # the nearest point on one color's ray
+        return color[:, :, None] * ((color[:, :, None] * pixels).sum(1, keepdim=True)
+                                    / (color * color).sum(1)[:, None, None]).clamp(min=0)
+
+    nearest = torch.where((weights >= 0).all(1, keepdim=True), colors @ weights,
+                          torch.where(weights[:, :1] < 0, along(table), along(ink)))
+    off = (pixels - nearest).norm(dim=1).view(n, 1, height, width)
+    return torch.nan_to_num((off - FOREIGN_INK).clamp(min=0) / FOREIGN_SOFTNESS, nan=0.0)
 
 
 def _bin_centres(device) -> torch.Tensor:
@@ -283,48 +314,56 @@ class CopyModel(nn.Module):
         scores = self.cell_scores(seen, which, vector).gather(1, cells)
         flat_which = which[:, None].expand(-1, k).flatten()
         points = self._point(seen, flat_which, cells.flatten())
-        read = self.reader(crop(seen["frames"][flat_which], points, torch.zeros(q * k, device=points.device)))
+        read = self.read_views(seen["frames"][flat_which], points)
         letter = read["letter"].view(q, k, -1).gather(2, glyphs[:, None, :1].clamp(min=0).expand(-1, k, 1))[..., 0]
         color = read["color"].view(q, k, -1).gather(2, glyphs[:, None, 1:].clamp(min=0).expand(-1, k, 1))[..., 0]
         best = (scores + letter + color).argmax(1)
         rows = torch.arange(q, device=cells.device)
-        chosen = points.view(q, k, 2)[rows, best]
-        return best, chosen, self.read_angle(seen["frames"][which], chosen)
+        return best, points.view(q, k, 2)[rows, best], angle_of(read["angle"].view(q, k, -1)[rows, best])
 
-    def read_angle(self, frames: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """The angle of the letter at `points` [Q, 2], read from ANGLE_VIEWS views turned evenly
-        and agreed on (each view's bins turned back, the probabilities averaged)."""
+    def read_views(self, frames: torch.Tensor, points: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The reader's letter, color and angle log-probabilities for the letter at `points` [Q, 2],
+        read from ANGLE_VIEWS views turned evenly and agreed on (probabilities averaged, each
+        view's angle bins turned back): a letter lying turned reads best where a view stands it
+        upright (read upright only, a green T lying on its side was read as a K and lost to a
+        green I)."""
         step = ANGLE_BINS // ANGLE_VIEWS
-        turns = [torch.full((len(points),), k * step * 2 * math.pi / ANGLE_BINS, device=points.device)
-                 for k in range(ANGLE_VIEWS)]
-        views = [self.reader(crop(frames, points, turn))["angle"].exp().roll(k * step, 1)
-                 for k, turn in enumerate(turns)]
-        return angle_of(torch.stack(views).mean(0).log())
+        views = [self.reader(crop(frames, points, torch.full((len(points),), k * step * 2 * math.pi / ANGLE_BINS,
+                                                             device=points.device))) for k in range(ANGLE_VIEWS)]
+        return {"letter": torch.stack([v["letter"].exp() for v in views]).mean(0).log(),
+                "color": torch.stack([v["color"].exp() for v in views]).mean(0).log(),
+                "angle": torch.stack([v["angle"].exp().roll(k * step, 1) for k, v in enumerate(views)]).mean(0).log()}
 
-    def settle_half_turn(self, frames: torch.Tensor, points: torch.Tensor, angle: torch.Tensor,
-                         letters: torch.Tensor) -> torch.Tensor:
-        """The reader's `angle` [Q] of the letter at `points` [Q, 2], or the same turned by half a
-        turn where the named letter's (`letters` [Q]) font template fits the letter's ink better
-        that way. The reader learns each letter's orientation from the scenes, and a rare one's
-        poorly (a J or a Q came out turned by half a turn); the template knows every letter's
-        shape, and a letter that reads the same both ways fits both equally and keeps its angle."""
+    def settle_turn(self, frames: torch.Tensor, points: torch.Tensor, angle: torch.Tensor,
+                    letters: torch.Tensor) -> torch.Tensor:
+        """The reader's `angle` [Q] of the letter at `points` [Q, 2], or the same turned by a
+        quarter, half or three quarters of a turn where the named letter's (`letters` [Q]) font
+        template fits the letter's ink better that way by TURN_MARGIN. The reader learns each
+        letter's orientation from the scenes, and a rare one's poorly (a J or a Q came out turned
+        by half a turn, an L by a quarter); the template knows every letter's shape, and a letter
+        that reads the same turned fits both alike and keeps its angle."""
         held, _ = self.letter_mask(frames, points)
-        templates = letter_templates(frames.shape[-1]).to(frames.device)[letters]
-        fit, turned_fit = (template_fit(held, points, angle + k * math.pi, templates) for k in (0, 1))
-        return torch.where(turned_fit > fit + HALF_TURN_MARGIN, wrap(angle + math.pi), angle)
+        templates = letter_templates().to(frames.device)[letters]
+        fits = torch.stack([template_fit(held, points, angle + k * math.pi / 2, templates) for k in range(4)], 1)
+        best = fits[:, 1:].argmax(1) + 1
+        better = fits.gather(1, best[:, None])[:, 0] > fits[:, 0] + TURN_MARGIN
+        return torch.where(better, wrap(angle + best * math.pi / 2), angle)
 
     # --- the copy -----------------------------------------------------------------------
     def letter_mask(self, frame: torch.Tensor, source: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The mask [N, 1, H, W] of the letter around `source` [N, 2] and the table's color [N, 3].
 
-        It starts from what needs no learning (`seepp.nn.letter_pixels`); the mask net corrects
-        its color test where it is wrong (shadows, the board's edge): a copy is right from the
-        first step, and the learning is in the details."""
+        It starts from what needs no learning (`seepp.nn.letter_pixels`), kept to the letter's
+        own color (`foreign_ink`); the mask net corrects its color test where it is wrong
+        (shadows, the board's edge): a copy is right from the first step, and the learning is in
+        the details."""
         size = frame.shape[-1]
         axis = torch.arange(size, device=frame.device, dtype=torch.float32)
         rows, cols = torch.meshgrid(axis, axis, indexing="ij")
         relative = torch.stack([rows - source[:, 0, None, None], cols - source[:, 1, None, None]], 1) / DISC
-        return letter_mask(frame, source, lambda window: self.mask(torch.cat([frame, window, relative], 1)))
+        _, table = letter_mask(frame, source)  # the table's color around the letter, as the color test sees it
+        foreign = foreign_ink(frame, source, table)
+        return letter_mask(frame, source, lambda window: self.mask(torch.cat([frame, window, relative], 1)) - foreign)
 
     def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
         """The letter around `source` moved to `target`, turned by `turn`; its place filled with
@@ -416,7 +455,7 @@ class CopyModel(nn.Module):
         which = torch.arange(n, device=frame.device)
         _, source, angle = self.best_match(seen, which, self.candidates(seen, which, vectors[:, 1]), glyphs[:, :2],
                                            vectors[:, 1])
-        angle = self.settle_half_turn(frame, source, angle, glyphs[:, 0])
+        angle = self.settle_turn(frame, source, angle, glyphs[:, 0])
         slots = self.slots(seen)
         board_angle = torch.atan2(slots[:, -1, 0] - slots[:, 0, 0], slots[:, -1, 1] - slots[:, 0, 1])
         relation = self.relation(vectors[:, 2]).argmax(1)
