@@ -30,6 +30,12 @@ def copy_params(ci_params, **copy_changes) -> VideoParams:
     return replace(params, copy=replace(params.copy, **copy_changes))
 
 
+def untrained_model(ci_params) -> torch.nn.Module:
+    """ecsm_copy as the ci profile builds it, its weights drawn from seed 0 (its mask net adds nothing yet)."""
+    torch.manual_seed(0)
+    return build_model(model_config(copy_params(ci_params), Conditioner("ecsm_copy", WordVectors()))).eval()
+
+
 def true_rollout(model, data) -> torch.Tensor:
     """Every video of `data` from its first keyframe, each step copied where the simulator says
     (z = 0): [N, 5, 3, 64, 64]."""
@@ -187,8 +193,7 @@ def test_the_angle_read_turns_with_the_frame(ci_video):
     """Whatever the reader's weights, the letter's angle read from the agreed views turns with
     the frame: a frame turned by a quarter turn reads a quarter turn less. It fails when a view's
     bins are turned back the wrong way. Real letters of the ci test frames, an untrained model."""
-    torch.manual_seed(0)
-    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    model = untrained_model(ci_video["params"])
     data = ci_video["test_data"]
     frames = to_float(data.frames[:, 0])
     points = data.scene_state().objects[:, 0, 0, :2]
@@ -210,8 +215,7 @@ def test_the_font_template_turns_back_a_letter_read_turned(ci_video):
     quarters of a turn, the template turns it back if the letter reads differently that way (an
     L, not an O); told its true angle, such a letter keeps it (one that reads the same turned may
     turn)."""
-    torch.manual_seed(0)
-    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    model = untrained_model(ci_video["params"])
     data = ci_video["data"]
     objects = data.scene_state().objects[:, 0]  # [N, 6, 5]
     frames = to_float(data.frames[:, 0])[:, None].expand(-1, objects.shape[1], -1, -1, -1).flatten(0, 1)
@@ -237,8 +241,7 @@ def test_a_letter_touching_one_of_another_color_is_lifted_alone(ci_video):
     and purple) lie within a letter's own shading, and are not told apart. An untrained model: its
     mask net starts at adding nothing."""
     near = {frozenset(pair) for pair in (("yellow", "orange"), ("red", "orange"), ("blue", "purple"))}
-    torch.manual_seed(0)
-    model = build_model(model_config(copy_params(ci_video["params"]), Conditioner("ecsm_copy", WordVectors()))).eval()
+    model = untrained_model(ci_video["params"])
     data = ci_video["data"]
     objects = data.scene_state().objects[:, 0]  # [N, 6, 5]
     frames = to_float(data.frames[:, 0])
