@@ -30,6 +30,21 @@ from seepp.sim.scene import sample_scene
 from .conftest import REPO
 
 
+def test_each_crop_is_taken_from_its_own_image_in_image_major_order():
+    """crops_at's [B * K] crops: crop b * K + k is image b around its k-th centre, turned by its
+    own angle (the OCR's slots and the copy model's views index them so). One call against one
+    crop at a time."""
+    generator = torch.Generator().manual_seed(0)
+    images = torch.rand(3, 3, 64, 64, generator=generator)
+    centres = 8 + 48 * torch.rand(3, 5, 2, generator=generator)
+    angles = 6.3 * torch.rand(3, 5, generator=generator)
+    together = crops_at(images, centres, angles)
+    one_by_one = torch.cat([crops_at(images[b:b + 1], centres[b:b + 1, k:k + 1], angles[b:b + 1, k:k + 1])
+                            for b in range(3) for k in range(5)])
+    assert torch.equal(together, one_by_one)
+    assert not torch.equal(together[1], together[5])  # distinct crops, so the order is tested
+
+
 def test_training_lowers_the_loss(tiny_ocr):
     losses = tiny_ocr["summary"]["epoch_losses"]
     assert losses[-1] < 0.5 * losses[0]
