@@ -63,7 +63,7 @@ def test_recoloring_permutes_colors_consistently():
         word, actions = parse_planner_sequence(text)
         scene = text.split("[SCENE]")[1].split("[SEP]")[0].split()
         objects = {Obj(scene[i + 1], scene[i]) for i in range(0, len(scene), 2)}  # "F purple": letter, color
-        assert word == video["word"] and is_valid(word, actions)
+        assert word == "ABCD" and is_valid(word, actions)  # canonical letters: the word's are A B C D
         assert all(a.obj in objects for a in actions)  # the plan names the recolored scene's objects
 
 
@@ -81,10 +81,29 @@ def test_repeated_letters_are_moved_in_listing_order():
     assert texts[0] == texts[1]  # one rule, whichever O the video moved first
     word, actions = parse_planner_sequence(texts[0])
     assert is_valid(word, actions)
-    listed = sorted((first, second), key=lambda o: (o.letter, o.color))
-    assert [a.obj for a in actions if a.obj.letter == "O"] == listed  # O in slot 1 is moved first
+    listed = [Obj(o.color, "B") for o in sorted((first, second), key=lambda o: o.color)]  # O is B in LOOK = ABBC
+    assert [a.obj for a in actions if a.obj.letter == "B"] == listed  # O in slot 1 is moved first
     blind = training_texts(videos, scene_aware=False, augment_orders=False)
     assert blind[0] != blind[1]  # a blind planner's plan keeps its colors: it has no listing
+
+
+def test_the_corpus_is_in_canonical_letters():
+    from seepp.core.grammar import parse_action, parse_planner_sequence
+    from seepp.data.manifest import video_objects
+    from seepp.planner.corpus import in_listing_order, training_texts
+    from seepp.planner.letters import canonical_alphabet, inverse, rename_action
+
+    scene = sample_scene("LOOK", COLORS, frozenset(), np.random.default_rng(0))
+    alphabet = canonical_alphabet("LOOK", [p.obj for p in scene.placements])
+    assert sorted(alphabet) == sorted(alphabet.values()) == list("ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+    assert [alphabet[letter] for letter in "LOOK"] == ["A", "B", "B", "C"]  # by first appearance
+    video = synthetic_videos(1, seed=3)[0]
+    (text,) = training_texts([video], scene_aware=True, augment_orders=False)
+    word, actions = parse_planner_sequence(text)
+    assert word == "ABCD" != video["word"]
+    objects = video_objects(video)
+    real = in_listing_order([parse_action(t) for t in video["plan"]], objects)
+    assert [rename_action(a, inverse(canonical_alphabet(video["word"], objects))) for a in actions] == real
 
 
 def test_tokenizer_spells_words_and_knows_every_letter():
@@ -126,6 +145,34 @@ def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
     constrained = [planner.plan(v["word"], video_objects(v))[0] for v in videos[:10]]
     valid = lambda plans: sum(p is not None and is_valid(v["word"], p) for v, p in zip(videos, plans))  # noqa: E731
     assert valid(free) < valid(constrained) == 10
+
+
+def test_a_canonical_letters_planner_plans_a_relettered_task_as_the_relettered_plan(tiny_planner):
+    """Rename every letter of a task (word and scene) by one permutation: the planner's free
+    plan is the old plan renamed, right or wrong, so a word of letters no training word
+    holds is planned as well as its twin (on the unseen split, every test word holds F, J, Q or X)."""
+    import random
+
+    from seepp.data.manifest import video_objects
+    from seepp.planner.letters import rename_action, rename_obj
+
+    planner, videos, _ = tiny_planner
+    assert planner.canonical_letters
+    trained = {letter for v in videos for letter in v["word"]}
+    parsed = 0
+    for i, video in enumerate(videos[:6]):
+        letters = list("ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+        random.Random(i).shuffle(letters)
+        rarest = sorted(letters, key=lambda ch: (ch in trained, ch))
+        shuffled = dict(zip(dict.fromkeys(video["word"] + "".join(letters)), rarest))
+        word, scene = video["word"], video_objects(video)
+        renamed_word = "".join(shuffled[ch] for ch in word)
+        (plan,) = planner.plan(word, scene, constrained=False)
+        (renamed,) = planner.plan(renamed_word, [rename_obj(o, shuffled) for o in scene], constrained=False)
+        assert renamed == (None if plan is None else [rename_action(a, shuffled) for a in plan])
+        parsed += renamed is not None
+    assert parsed >= 4  # plans, not only the Nones of a planner that writes nothing
+    assert not set(renamed_word) <= trained  # the last twin spells a letter no training word holds
 
 
 def test_constrained_decoding_only_writes_valid_plans(tiny_planner):

@@ -1,5 +1,6 @@
 """The planner's training corpus: each training video's plan as text, with the same scenes
-in every order the scripted policy allows and with the color names permuted."""
+in every order the scripted policy allows and with the color names permuted, written in
+each task's canonical letters (letters.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import random
 from seepp.core.grammar import COLORS, Action, Obj, execute_plan, parse_action, planner_sequence, scene_listing
 from seepp.core.policy import plan_actions, valid_orders
 from seepp.data.manifest import video_objects
+from seepp.planner.letters import canonical_alphabet, rename_action, rename_obj
 
 
 def _recolor(obj: Obj, mapping: dict[str, str]) -> Obj:
@@ -35,7 +37,8 @@ def training_texts(videos: list[dict], scene_aware: bool, augment_orders: bool, 
     `recolorings`, that many copies of each scene and plan with the 6 color names
     consistently permuted (colors are only names to the planner: the lookup it must
     learn is "which color is this letter in the scene"). A scene-aware plan moves
-    same-letter objects in listing order (in_listing_order)."""
+    same-letter objects in listing order (in_listing_order). Each text is in its task's
+    canonical letters (canonical_alphabet), as the planner reads and writes them."""
     rng = random.Random(seed)
     texts = []
     for video in videos:
@@ -54,5 +57,11 @@ def training_texts(videos: list[dict], scene_aware: bool, augment_orders: bool, 
                         for a in actions] if order is None else plan_actions(objects, order)
                 if scene is not None:
                     plan = in_listing_order(plan, scene)
-                texts.append(planner_sequence(video["word"], plan, scene))
+                texts.append(_canonical_text(video["word"], plan, scene))
     return texts
+
+
+def _canonical_text(word: str, plan: list[Action], scene: list[Obj] | None) -> str:
+    alphabet = canonical_alphabet(word, scene)
+    return planner_sequence("".join(alphabet[letter] for letter in word), [rename_action(a, alphabet) for a in plan],
+                            None if scene is None else [rename_obj(o, alphabet) for o in scene])

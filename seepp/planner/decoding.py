@@ -21,6 +21,7 @@ from seepp.core.grammar import (
     planner_prompt,
 )
 from seepp.nn import training
+from seepp.planner.letters import canonical_alphabet, inverse, rename_action, rename_obj
 
 PAD, UNK = "[PAD]", "[UNK]"
 MAX_PLAN_TOKENS = 160  # a plan is about 50 word-level tokens; a BPE base model needs more
@@ -112,11 +113,13 @@ class Planner:
             raise SeeppError(f"the planner in {model_dir} cannot be loaded ({type(error).__name__}: {first}): "
                              "retrain it with `dvc repro planner_train`") from None
         self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
+        self.canonical_letters = bool(getattr(self.model.config, "seepp_canonical_letters", False))
 
     def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,
                        constrained: bool = True) -> list[str]:
         """n continuations of the prompt: greedy for n == 1, sampled otherwise; with
-        `constrained`, only valid plans can be written (see ValidPlansOnly)."""
+        `constrained`, only valid plans can be written (see ValidPlansOnly). The texts are
+        the model's own: a canonical-letters planner reads and writes canonical letters."""
         from transformers import LogitsProcessorList
 
         if self.scene_aware and scene is None:
@@ -139,11 +142,17 @@ class Planner:
 
     def plan(self, word: str, scene: list[Obj] | None = None, n: int = 1, seed: int = 0,
              constrained: bool = True) -> list[list[Action] | None]:
-        """n plans; None where the output does not parse."""
+        """n plans, in the real letters; None where the output does not parse."""
+        alphabet = canonical_alphabet(word, scene if self.scene_aware else None) if self.canonical_letters else None
+        if alphabet is not None:
+            word = "".join(alphabet[letter] for letter in word)
+            scene = None if scene is None else [rename_obj(o, alphabet) for o in scene]
         plans = []
         for text in self.generate_texts(word, scene, n, seed, constrained):
             try:
-                plans.append(parse_planner_sequence(text.replace(" [PAD]", ""))[1])
+                actions = parse_planner_sequence(text.replace(" [PAD]", ""))[1]
             except GrammarError:
-                plans.append(None)
+                actions = None
+            plans.append(actions if alphabet is None or actions is None
+                         else [rename_action(a, inverse(alphabet)) for a in actions])
         return plans

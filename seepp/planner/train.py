@@ -3,8 +3,9 @@ the 4 pick-and-place instructions, in the grammar's planner serialization.
 
 Offline default: a transformers GPT-2 trained from scratch with a word-level tokenizer
 trained on the corpus, in which every capital letter standing alone or in an all-caps
-word is its own token. "MATE" reaches the model as M A T E, so the model can spell a
-word it never saw; the grammar's 26 letters and 6 colors are always in the vocabulary.
+word is its own token; the grammar's 26 letters and 6 colors are always in the vocabulary.
+The corpus is in each task's canonical letters (letters.py): "MATE" reaches the model as
+A B C D, so it spells words of letters no training word holds.
 `planner.base_model` names a model to fine-tune instead (a hub name such as gpt2-medium,
 or a local folder), loaded with `from_pretrained`.
 """
@@ -134,7 +135,9 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
                 advance()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    model.config.seepp_scene_aware = params.scene_aware  # saved in config.json, read back by Planner
+    # saved in config.json, read back by Planner
+    model.config.seepp_scene_aware = params.scene_aware
+    model.config.seepp_canonical_letters = True  # models saved before it read real letters
     model.save_pretrained(out_dir)
     tokenizer.save_pretrained(out_dir)
     return {"examples": len(texts), "steps": step, "final_loss": float(np.mean(losses[-steps_per_epoch:])),
