@@ -114,8 +114,11 @@ def test_bench_render_reports_both_modes_beside_the_renderers_limit_and_the_stag
     assert [r["mode"] for r in rows] == ["keyframe", "dense", "stage, 2 workers"]
     assert [r["frames"] for r in rows] == [2 * 5, 2 * (1 + 4 * 2), 2 * 5]
     assert all(r["frames_per_s"] > 0 and r["peak_rss_mib"] > 0 for r in rows)
-    for row in rows[:2]:  # rendering alone is faster than rendering and all the rest
-        assert row["limit_videos_per_s"] > row["videos_per_s"] and 0 < row["of_limit_percent"] < 100
+    # Each mode names the renderer's own limit and its share of it. Which is faster is a timing, measured
+    # by the benchmark and not asserted here: on a loaded machine the two timings can swap.
+    for row in rows[:2]:
+        assert row["limit_videos_per_s"] > 0
+        assert row["of_limit_percent"] == pytest.approx(100 * row["videos_per_s"] / row["limit_videos_per_s"], abs=0.2)
     assert rows[2]["limit_videos_per_s"] is None
 
 
