@@ -26,9 +26,11 @@ def crops_at(images: torch.Tensor, centres: torch.Tensor, angles: torch.Tensor |
         cols = centres[..., 1, None, None] + dy * sin + dx * cos
     to_unit = lambda p: (p + 0.5) / MODEL_SIZE * 2 - 1  # noqa: E731 (grid_sample's [-1, 1], align_corners=False)
     grid = torch.stack(torch.broadcast_tensors(to_unit(cols), to_unit(rows)), dim=-1)  # [B, K, 16, 16, (x, y)]
-    source = images[:, None].expand(batch, k, *images.shape[1:]).reshape(batch * k, *images.shape[1:])
-    return F.grid_sample(source, grid.reshape(batch * k, CROP, CROP, 2), mode="bilinear",
-                         padding_mode="border", align_corners=False)
+    # each image sampled once, its K windows stacked as one tall grid: copying the image K times cost
+    # more than the sampling (the OCR reads 10 points of a frame, the copy model 12 views of a letter)
+    crops = F.grid_sample(images, grid.reshape(batch, k * CROP, CROP, 2), mode="bilinear",
+                          padding_mode="border", align_corners=False)  # [B, C, K*16, 16]
+    return crops.view(batch, -1, k, CROP, CROP).transpose(1, 2).reshape(batch * k, -1, CROP, CROP)
 
 
 def images_to_tensor(frames: np.ndarray) -> torch.Tensor:

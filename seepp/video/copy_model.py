@@ -327,12 +327,17 @@ class CopyModel(nn.Module):
         view's angle bins turned back): a letter lying turned reads best where a view stands it
         upright (read upright only, a green T lying on its side was read as a K and lost to a
         green I)."""
-        step = ANGLE_BINS // ANGLE_VIEWS
-        views = [self.reader(crop(frames, points, torch.full((len(points),), k * step * 2 * math.pi / ANGLE_BINS,
-                                                             device=points.device))) for k in range(ANGLE_VIEWS)]
-        return {"letter": torch.stack([v["letter"].exp() for v in views]).mean(0).log(),
-                "color": torch.stack([v["color"].exp() for v in views]).mean(0).log(),
-                "angle": torch.stack([v["angle"].exp().roll(k * step, 1) for k, v in enumerate(views)]).mean(0).log()}
+        q, step = len(points), ANGLE_BINS // ANGLE_VIEWS
+        view = torch.arange(ANGLE_VIEWS, device=points.device)
+        turns = (view * step * 2 * math.pi / ANGLE_BINS).expand(q, -1)
+        # all views in one reader call (one at a time, the reader's small batches cost a third of evaluation)
+        read = self.reader(crops_at(frames, points[:, None].expand(-1, ANGLE_VIEWS, -1), -turns))
+        probs = {name: p.exp().view(q, ANGLE_VIEWS, -1) for name, p in read.items()}
+        # view k's bin b read the letter lying at bin b + k*step: rolled back, as torch.roll(p, k*step)
+        back = (torch.arange(ANGLE_BINS, device=points.device) - view[:, None] * step) % ANGLE_BINS
+        angle = probs["angle"].gather(2, back.expand(q, -1, -1))
+        return {"letter": probs["letter"].mean(1).log(), "color": probs["color"].mean(1).log(),
+                "angle": angle.mean(1).log()}
 
     def settle_turn(self, frames: torch.Tensor, points: torch.Tensor, angle: torch.Tensor,
                     letters: torch.Tensor) -> torch.Tensor:
