@@ -25,7 +25,7 @@ from seepp.ocr.model import Reading, heat_peaks
 from seepp.ocr.paste import copy_letter, copy_sources, paste_copies
 from seepp.sim.camera import object_pixels, slot_pixels
 from seepp.sim.episode import run_episode
-from seepp.sim.scene import sample_scene
+from seepp.sim.scene import SCENE_LETTERS, sample_scene
 
 from .conftest import REPO
 
@@ -119,6 +119,24 @@ def test_heat_peaks_are_local_maxima_refined_between_cells():
     peaks = heat_peaks(logits)[0]
     assert peaks.shape == (3, 2)
     assert sorted(map(tuple, peaks.round(decimals=1).tolist())) == [(6.5, 9.5), (20.5, 24.5), (20.5, 30.5)]
+
+
+def test_heat_peaks_fill_up_to_at_least_with_the_strongest_weak_peaks():
+    logits = torch.full((1, 32, 32), -10.0)
+    logits[0, 3, 4] = 5.0
+    logits[0, 20, 20] = -1.0  # heat 0.27: below the threshold, above the floor
+    logits[0, 10, 10] = -2.0  # 0.12
+    logits[0, 25, 5] = -4.0  # 0.018: below the floor
+    rounded = lambda peaks: [tuple(p) for p in peaks.round(decimals=1).tolist()]  # noqa: E731
+    assert rounded(heat_peaks(logits)[0]) == [(6.5, 8.5)]
+    assert rounded(heat_peaks(logits, at_least=2)[0]) == [(6.5, 8.5), (40.5, 40.5)]  # strongest first
+    assert len(heat_peaks(logits, at_least=6)[0]) == 3  # never a peak under the floor
+
+
+def test_every_scene_holds_scene_letters():
+    rng = np.random.default_rng(0)
+    assert {len(sample_scene(w, COLORS, frozenset("FJQX"), rng).placements) for w in ("QUIZ", "MAMA", "ABCD")} \
+        == {SCENE_LETTERS}
 
 
 def test_gaussian_blur_matches_scipy_inside_the_border():

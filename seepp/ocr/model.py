@@ -30,6 +30,7 @@ from seepp.core.paths import OCR_DIR
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import crops_at, images_to_tensor
 from seepp.nn.training import load_checkpoint, load_weights
+from seepp.sim.scene import SCENE_LETTERS
 
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
 N_LETTER_CLASSES, N_COLOR_CLASSES = len(LETTERS) + 1, len(COLORS) + 1
@@ -93,19 +94,25 @@ def expected_position(slot_maps: torch.Tensor) -> torch.Tensor:
     return torch.stack([(slot_maps.sum(3) * centres).sum(2), (slot_maps.sum(2) * centres).sum(2)], dim=-1)
 
 
-def heat_peaks(heat_logits: torch.Tensor, threshold: float = 0.5) -> list[torch.Tensor]:
-    """Per frame, [P, 2] pixel positions of the heat map's local maxima above threshold,
-    refined by the heat-weighted mean of the 3x3 cells around each (two tied cells of one
-    letter give one peak)."""
+def heat_peaks(heat_logits: torch.Tensor, threshold: float = 0.5, at_least: int = 0,
+               floor: float = 0.05) -> list[torch.Tensor]:
+    """Per frame, [P, 2] pixel positions of the heat map's local maxima above threshold, and
+    below it the strongest others above `floor` until there are `at_least` (every scene holds
+    SCENE_LETTERS letters: a letter lying half under the arm or another letter shows a weak
+    peak, and was missing from the inventory). Each is refined by the heat-weighted mean of
+    the 3x3 cells around it (two tied cells of one letter give one peak)."""
     heat = heat_logits.sigmoid()[:, None]
-    is_peak = (heat == F.max_pool2d(heat, 3, 1, 1)) & (heat > threshold)
+    is_peak = (heat == F.max_pool2d(heat, 3, 1, 1)) & (heat > floor)
     padded = F.pad(heat, (1, 1, 1, 1))[:, 0]
     centres = cell_centres(HEAT_CELL).to(heat.device)
     coords = torch.cat([centres[:1] - HEAT_CELL, centres, centres[-1:] + HEAT_CELL])  # of the padded map's cells
     peaks = []
     for b in range(heat.shape[0]):
         found = []
-        for r, c in torch.nonzero(is_peak[b, 0]).tolist():
+        cells = torch.nonzero(is_peak[b, 0]).tolist()
+        for r, c in sorted(cells, key=lambda cell: -float(heat[b, 0, cell[0], cell[1]])):  # stable: ties row-major
+            if heat[b, 0, r, c] <= threshold and len(found) >= at_least:
+                break
             w = padded[b, r:r + 3, c:c + 3]
             peak = torch.stack([(w.sum(1) * coords[r:r + 3]).sum(), (w.sum(0) * coords[c:c + 3]).sum()]) / w.sum()
             if all((peak - other).abs().max() >= HEAT_CELL for other in found):
@@ -157,7 +164,7 @@ def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
     slot_maps, heat = net.locator(images)
     board, confidence = _objects(*net.glyphs(crops_at(images, expected_position(slot_maps))))
     readings = []
-    for b, peaks in enumerate(heat_peaks(heat)):
+    for b, peaks in enumerate(heat_peaks(heat, at_least=SCENE_LETTERS)):
         found = _objects(*net.glyphs(crops_at(images[b:b + 1], peaks[None])))[0] if len(peaks) else []
         readings.append(Reading(tuple(board[b * N_SLOTS:(b + 1) * N_SLOTS]), tuple(sorted({o for o in found if o})),
                                 tuple(confidence[b * N_SLOTS:(b + 1) * N_SLOTS])))

@@ -13,7 +13,7 @@ from shapely.affinity import affine_transform, rotate, translate
 from shapely.geometry import box
 
 from seepp.core.errors import SeeppError
-from seepp.core.grammar import LETTERS, Obj
+from seepp.core.grammar import LETTERS, WORD_LENGTH, Obj
 from seepp.sim.glyphs import glyph_outline
 from seepp.sim.world import (
     BOARD_CENTER,
@@ -26,6 +26,7 @@ from seepp.sim.world import (
 )
 
 N_DISTRACTORS = 2
+SCENE_LETTERS = WORD_LENGTH + N_DISTRACTORS  # objects in every scene
 BOARD_JITTER = (0.02, 0.03, 0.10)  # x, y (m) and yaw (rad) half-ranges of the board's pose
 CLEARANCE = 0.012  # free gap kept around every letter, metres
 _MAX_TRIES = 400
