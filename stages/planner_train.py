@@ -17,15 +17,15 @@ from seepp.planner.train import log_mlflow_model, train_planner
 def main():
     params = load_params()
     planner_params, split = PlannerParams.from_params(params), split_name(params)
-    train, _ = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
+    train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
     with tracked_run("planner_train", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
-        training = train_planner(train, planner_params, PLANNER_DIR, run)
+        training = train_planner(train, planner_params, PLANNER_DIR, run, held_out=test)
         run.log_model(PLANNER_DIR)
         log_mlflow_model(run, PLANNER_DIR)
         run.log_metrics(training)
     write_metrics(PLANNER_TRAIN_METRICS, {"split": split, **training}, first=("final_loss",))
     print(f"planner_train: {training['steps']} steps on {training['examples']} plans, "
-          f"final loss {training['final_loss']:.4f}")
+          f"final loss {training['final_loss']:.4f}, held-out {training['held_out_loss']:.4f}")
 
 
 if __name__ == "__main__":

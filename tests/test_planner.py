@@ -128,8 +128,16 @@ def tiny_planner(tmp_path_factory):
     params = PlannerParams(base_model=None, scene_aware=True, augment_orders=True, recolorings=0,
                            n_layer=2, n_embd=64, n_head=4, epochs=6, batch_size=32, learning_rate=3e-3, seed=0)
     out = tmp_path_factory.mktemp("planner")
-    info = train_planner(videos, params, out, show_progress=False)
+    held_out = [v for v in synthetic_videos(12, seed=1) if v["word"] not in {t["word"] for t in videos}]
+    info = train_planner(videos, params, out, show_progress=False, held_out=held_out)
     return Planner(out), videos, info | {"dir": out}
+
+
+def test_the_held_out_loss_is_reported_each_epoch_and_falls(tiny_planner):
+    *_, info = tiny_planner
+    losses = info["held_out_loss_by_epoch"]
+    assert len(losses) == 6 and info["held_out_loss"] == pytest.approx(losses[-1], abs=1e-4)
+    assert losses[-1] < losses[0] / 2  # words it never trained on: the grammar and the scene lookup carry over
 
 
 def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):

@@ -92,8 +92,29 @@ def _batches(encoded: list[tuple[list[int], int]], batch_size: int, pad_id: int,
         yield ids, mask, labels
 
 
-def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=None, show_progress=True):
-    """Train on `videos` (the chosen split's training side) and save to out_dir."""
+def _encode(tokenizer, texts: list[str]) -> list[tuple[list[int], int]]:
+    """Each text's tokens, and how many of them are the prompt (no loss there)."""
+    return [(tokenizer(text)["input_ids"], len(tokenizer(text[:text.index(SEP) + len(SEP)])["input_ids"]))
+            for text in texts]
+
+
+@torch.no_grad()
+def _mean_loss(model, encoded, batch_size: int, pad_id: int, device) -> float:
+    """The plan tokens' mean loss over `encoded`, weighted by batch (dropout off)."""
+    model.eval()
+    losses, sizes = [], []
+    for ids, mask, labels in _batches(encoded, batch_size, pad_id, random.Random(0)):
+        losses.append(model(input_ids=ids.to(device), attention_mask=mask.to(device), labels=labels.to(device)).loss.item())
+        sizes.append(len(ids))
+    model.train()
+    return float(np.average(losses, weights=sizes))
+
+
+def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=None, show_progress=True,
+                  held_out: list[dict] = ()):
+    """Train on `videos` (the chosen split's training side) and save to out_dir. After each
+    epoch the loss on `held_out` videos' own plans (the test side: reported, never used to
+    choose anything) is logged beside the training loss."""
     from seepp.core.progress import progress_bar
 
     quiet_transformers()
@@ -104,10 +125,8 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
         tokenizer, model = _base_model(params.base_model)
     else:
         tokenizer = train_tokenizer(texts)
-    encoded = []
-    for text in texts:
-        prompt = text[:text.index(SEP) + len(SEP)]
-        encoded.append((tokenizer(text)["input_ids"], len(tokenizer(prompt)["input_ids"])))
+    encoded = _encode(tokenizer, texts)
+    held_out_encoded = _encode(tokenizer, training_texts(list(held_out), params.scene_aware, False))
     max_length = max(len(ids) for ids, _ in encoded) + 16
     if not params.base_model:
         model = _new_model(tokenizer, params, max_length)
@@ -118,7 +137,7 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     total = params.epochs * steps_per_epoch
     schedule = training.warmup_cosine(optimizer, total)
     model.train()
-    step, losses = 0, []
+    step, losses, held_out_losses = 0, [], []
     with progress_bar("planner", total=total, enabled=show_progress) as advance:
         for epoch in range(params.epochs):
             for ids, mask, labels in _batches(encoded, params.batch_size, tokenizer.pad_token_id, rng):
@@ -133,6 +152,11 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
                     run.log_step(step, loss=losses[-1], lr=schedule.get_last_lr()[0], epoch=epoch)
                 step += 1
                 advance()
+            if held_out_encoded:
+                held_out_losses.append(_mean_loss(model, held_out_encoded, params.batch_size, tokenizer.pad_token_id,
+                                                  device))
+                if run is not None:
+                    run.log_step(step - 1, held_out_loss=held_out_losses[-1])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     # saved in config.json, read back by Planner
@@ -141,6 +165,8 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     model.save_pretrained(out_dir)
     tokenizer.save_pretrained(out_dir)
     return {"examples": len(texts), "steps": step, "final_loss": float(np.mean(losses[-steps_per_epoch:])),
+            "held_out_loss": held_out_losses[-1] if held_out_losses else None,
+            "held_out_loss_by_epoch": [round(loss, 4) for loss in held_out_losses],
             "parameters": sum(p.numel() for p in model.parameters())}
 
 
