@@ -30,7 +30,7 @@ planner:
   n_layer: 3
   n_embd: 96
   n_head: 4
-  epochs: 16  # 11728 steps of 32 over 4688 scenes x 5 colorings (8 left repeated-letter words at 24 % valid)
+  epochs: 6  # 4398 steps of 32 over 4688 scenes x 5 colorings (16 epochs: 2.7x the time for 0.7 points of free task success)
   batch_size: 32
   learning_rate: 0.003
 

@@ -165,7 +165,7 @@ class PlannerParams(Section):
     n_layer: int = option(3, "GPT-2 layers")
     n_embd: int = option(96, "GPT-2 width")
     n_head: int = option(4, "GPT-2 attention heads")
-    epochs: int = option(16, "passes over the corpus")
+    epochs: int = option(6, "passes over the corpus")
     batch_size: int = option(32, "plans per step")
     learning_rate: float = option(0.003, "AdamW's peak learning rate (warm-up, then cosine)")
 
