@@ -208,6 +208,34 @@ def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_
                               seed=0)
     assert blind["success"]["imagined_k4"]["successes"] == 0 and blind["success"]["symbolic_k4"]["successes"] == 2
     assert blind["fidelity"]["board_matches"] == 0
+    # against the greedy free plan: the truth rescues both scenes; with a right greedy plan, imagining nothing loses both
+    assert metrics["against_free_plan"]["imagined_k4"] == {"rescued": 2, "lost": 0, "lost_scenes": []}
+    assert metrics["against_free_plan"]["imagined_k2"]["rescued"] == 0
+    assert metrics["seen"]["exact"] == 100.0 and metrics["seen"]["scenes"] == 2
+    right_first = PlansFor({word: plans[2:3] + plans[:2] + plans[3:] for word, plans in planner.plans_of_word.items()})
+    lost = evaluate_spelling(right_first, reader, _nothing_imaginer(reader), world, test, frames, k=4, checks=(4,),
+                             seed=5)
+    assert lost["success"]["free_plan"]["successes"] == 2
+    assert lost["against_free_plan"]["imagined_k4"] == {"rescued": 0, "lost": 2, "lost_scenes": [
+        {"video_id": v["video_id"], "word": v["word"], "sample_seed": 5 + i, "seen_right": True,
+         "why": "no plan accepted"} for i, v in enumerate(test)]}
+
+
+def test_an_imagined_board_must_be_the_plans_own_board(scene_world):
+    """A model that imagines the word spelled in the scene's letters whatever the plan (as ecsm_copy did for a
+    plan naming a color the scene lacks: it moved the scene's letter of that name): only the plans that build
+    that board are accepted, not the one naming an absent color, nor the word's letters in the wrong slots."""
+    world, scene, frame = scene_world
+    reader = TruthReader()
+    reader.tell(frame, Reading([None] * N_SLOTS, [p.obj for p in scene.placements]))
+    plans = _plans(scene)
+    spelled = _truth_imaginer(world, scene, reader)(frame, "", plans[:1], 0)[0]
+    result = spell(scene.word, frame, reader, Plans(plans), lambda f, task, ps, seed: np.stack([spelled] * len(ps)),
+                   k=len(plans))
+    assert [c.final.word for c in result.candidates] == [scene.word] * 4
+    assert [c.accepted for c in result.candidates] == [True, True, False, False]
+    assert result.candidates[2].planned_board[1:] == tuple(scene.word_objects[1:])
+    assert result.candidates[2].planned_board[0] != scene.word_objects[0]
 
 
 @pytest.mark.parametrize("args, fragment", [  # the bad-argument cases that need no torch are in test_cli too

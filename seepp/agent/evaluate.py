@@ -18,11 +18,16 @@ from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is
 HOW = {
     "free_plan": "the greedy free plan executed as written (K = 1, no check)",
     "imagined": "of the first K plans (greedy, then sampled), the one whose imagined final board the OCR reads as the "
-                "word, the most confident if several; none accepted: nothing executed (a failure)",
+                "word and as the plan's own board (letter and color in every slot), the most confident if several; "
+                "none accepted: nothing executed (a failure)",
     "symbolic": "of the first K plans, the first valid for the word that names only objects the OCR listed in the "
                 "initial frame (no imagining): the reference an imagination check should approach",
     "any_valid": "the ceiling of any check: some plan of the first K is valid for the word on the scene's true "
                  "objects (decided symbolically, not executed)",
+    "against_free_plan": "scenes the imagination check at K spells and the greedy free plan does not (rescued), and "
+                         "the other way (lost), each lost scene with what to replay it by: seepp spell \"Spell the word "
+                         "WORD\" --scene VIDEO_ID --sample-seed SAMPLE_SEED --k K",
+    "seen": "test scenes whose initial frame's OCR inventory is the scene's objects exactly (letter and color, as sets)",
     "fidelity": "over the plans executed (each choice above), how often the OCR's reading of the imagined final "
                 "board equals pybullet's final board: letter and color in every slot (board), letters (word)",
 }
@@ -39,11 +44,15 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
     successes = dict.fromkeys(ways, 0)
     acted = {way: 0 for way in ways if not way.startswith("any_valid")}  # any_valid is decided, never executed
     fidelity = {"plans": 0, "board": 0, "word": 0}
-    unparsed = duplicates = distinct_total = 0
+    unparsed = duplicates = distinct_total = seen_exact = 0
+    rescued, lost = {n: 0 for n in checks}, {n: [] for n in checks}
     by_color = planner.scene_aware
     for i, video in enumerate(test_videos):
         word, frame, scene = video["word"], initial_frames[i], scene_from_video(video)
         seen = list(reader.read(frame[None])[0].inventory)
+        objects = video_objects(video)
+        seen_right = set(seen) == set(objects)
+        seen_exact += seen_right
         plans = sampled_plans(planner, word, seen, k, seed + i)
         distinct, n_unparsed, n_duplicates = distinct_plans(plans)
         unparsed, duplicates, distinct_total = unparsed + n_unparsed, duplicates + n_duplicates, distinct_total + len(distinct)
@@ -51,23 +60,28 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
         of_plan = {tuple(c.plan): c for c in candidates}
         executions: dict[tuple, Execution] = {}
 
-        def execute(plan: list[Action] | None, way: str) -> None:
+        def execute(plan: list[Action] | None, way: str) -> bool:
             if plan is None:
-                return
+                return False
             key = tuple(plan)
             if key not in executions:
                 executions[key] = execute_in_simulator(world, scene, plan, by_color, keyframes=False)
             acted[way] += executions[key].executed
             successes[way] += executions[key].spells(word)
+            return executions[key].spells(word)
 
-        execute(plans[0], "free_plan")
-        objects = video_objects(video)
+        free_spelled = execute(plans[0], "free_plan")
         for n in checks:
             first_n = plans[:n]
             execute(_first(first_n, lambda p: of_plan[tuple(p)].symbolic), f"symbolic_k{n}")
             among: list[Candidate] = [of_plan[tuple(p)] for p in distinct_plans(first_n)[0]]
             chosen = best_accepted(among)
-            execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
+            imagined_spelled = execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
+            rescued[n] += imagined_spelled and not free_spelled
+            if free_spelled and not imagined_spelled:
+                lost[n].append({"video_id": video["video_id"], "word": word, "sample_seed": seed + i,
+                                "seen_right": seen_right, "why": "no plan accepted" if chosen is None
+                                else "the chosen plan did not spell the word in pybullet"})
             successes[f"any_valid_k{n}"] += _first(first_n, lambda p: is_valid(word, p) and ground(
                 p, objects, by_color) is not None) is not None
         for key, execution in executions.items():
@@ -84,6 +98,9 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
     return {
         "test_videos": n_videos, "k": k, "checks": list(checks),
         "success": results,
+        "seen": {"exact": percent(seen_exact, n_videos), "scenes": seen_exact, "how": HOW["seen"]},
+        "against_free_plan": {f"imagined_k{n}": {"rescued": rescued[n], "lost": len(lost[n]), "lost_scenes": lost[n]}
+                              for n in checks} | {"how": HOW["against_free_plan"]},
         "fidelity": {"plans": fidelity["plans"], "board": percent(fidelity["board"], fidelity["plans"]),
                      "board_matches": fidelity["board"], "word": percent(fidelity["word"], fidelity["plans"]),
                      "word_matches": fidelity["word"], "how": HOW["fidelity"]},

@@ -4,8 +4,9 @@
 2. Plan: the planner writes K plans for the task on those objects, free decoding (the
    language model alone, so it may be wrong): the greedy plan first, then K - 1 sampled.
 3. Predict: the video model imagines each distinct plan's keyframes; the OCR reads every
-   imagined keyframe. A plan is accepted when its imagined final board spells the word;
-   the accepted are ranked by the OCR's confidence in that board.
+   imagined keyframe. A plan is accepted when its imagined final board spells the word and
+   is the board the plan itself builds (letter and color, slot by slot); the accepted are
+   ranked by the OCR's confidence in that board.
 4. Act: the best accepted plan is executed by the scripted policy in pybullet on the scene
    (where a seed or a dataset video gives one); success when pybullet's board spells the word.
 
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seepp.core.grammar import N_KEYFRAMES, Action, Obj, board_word, task_text
+from seepp.core.grammar import N_KEYFRAMES, Action, GrammarError, Obj, board_word, execute_plan, task_text
 from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid
 from seepp.sim.scene import Scene
 
@@ -42,8 +43,19 @@ class Candidate:
         return self.readings[-1]
 
     @property
+    def planned_board(self) -> tuple[Obj | None, ...] | None:
+        """The board the plan builds by the grammar, None where it breaks a rule (a slot taken twice)."""
+        try:
+            return tuple(execute_plan(self.plan))
+        except GrammarError:
+            return None
+
+    @property
     def accepted(self) -> bool:
-        return self.final.word == self.word
+        """The imagined final board spells the word and is the plan's own board. The word alone
+        let a plan through that names a color the scene lacks: the model, given no such letter
+        to move, imagined the scene's letter of that name in the slot (4 of 5 lost scenes)."""
+        return self.final.word == self.word and self.final.board == self.planned_board
 
     @property
     def confidence(self) -> float:

@@ -263,16 +263,19 @@ def table_three(runs: list[Run]) -> str | None:
         for way, label in (("symbolic", "symbolic check"), ("imagined", "imagination check"),
                            ("any_valid", "ceiling: a valid plan among K"))]
     lines = ["| model | split | run | scenes | " + " | ".join(f"{label} %" for _, label in ways)
-             + " | imagined = executed board % |", "|---|---|---|---|" + "---|" * (len(ways) + 1)]
+             + f" | imagined = executed board % | objects seen exactly % | rescued / lost against the free plan, "
+               f"K = {max(checks)} |", "|---|---|---|---|" + "---|" * (len(ways) + 3)]
     for run, spell in spelled:
         model, split, _ = run.key
         scores = spell["success"]
         cells = [_count_cell(scores[way]["successes"], scores[way]["videos"]) if way in scores else "n/a"
                  for way, _ in ways]
-        fidelity = spell["fidelity"]
+        fidelity, seen = spell["fidelity"], spell.get("seen")  # runs saved before seen and against_free_plan
+        against = spell.get("against_free_plan", {}).get(f"imagined_k{max(checks)}")
         lines.append(f"| {NAMES.get(model, model)} | {split} | {run.name} | {spell['test_videos']} | "
                      + " | ".join(cells) + f" | {_count_cell(fidelity['board_matches'], fidelity['plans'])} of "
-                     f"{fidelity['plans']} |")
+                     f"{fidelity['plans']} | {_count_cell(seen['scenes'], spell['test_videos']) if seen else 'n/a'} | "
+                     + (f"{against['rescued']} / {against['lost']}" if against else "n/a") + " |")
     return "\n".join(lines)
 
 
