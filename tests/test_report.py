@@ -121,26 +121,36 @@ def test_markdown_has_every_table():
     assert "*Each cell:" in text and "*The planner plans" in text
 
 
-def _spell(successes: dict, board_matches: int, plans: int) -> dict:
+def _spell(successes: dict, board_matches: int, plans: int, seen: int | None = None, rescued_lost=None) -> dict:
+    """metrics/spell.json as the stage writes it (seen and against_free_plan: None, as saved before them)."""
     ways = {way: {"videos": 10, "successes": n, "success": 10.0 * n} for way, n in successes.items()}
-    return {"test_videos": 10, "k": 8, "checks": [4, 8], "success": ways,
-            "fidelity": {"plans": plans, "board_matches": board_matches}}
+    spell = {"test_videos": 10, "k": 8, "checks": [4, 8], "success": ways,
+             "fidelity": {"plans": plans, "board_matches": board_matches}}
+    if seen is not None:
+        rescued, lost = rescued_lost
+        spell |= {"seen": {"scenes": seen, "exact": 10.0 * seen},
+                  "against_free_plan": {f"imagined_k{k}": {"rescued": rescued, "lost": lost, "lost_scenes": []}
+                                        for k in (4, 8)}}
+    return spell
 
 
 def test_table_three_has_each_way_of_choosing_with_intervals_for_each_run_with_a_spell_stage():
     assert table_three([Run("workspace", NOW)]) is None  # no spell stage run: no table
     ways = {"free_plan": 2, "symbolic_k4": 5, "imagined_k4": 4, "any_valid_k4": 6, "symbolic_k8": 8,
             "imagined_k8": 7, "any_valid_k8": 10}
-    files = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12)).encode()}
+    files = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12, seen=9, rescued_lost=(6, 1))).encode()}
     lines = table_three([Run("workspace", NOW, read=files.get), Run("exp-a", NOPLAN, "experiment")]).splitlines()
     assert lines[0] == ("| model | split | run | scenes | free plan alone, K = 1 % | symbolic check, K = 4 % | "
                         "imagination check, K = 4 % | ceiling: a valid plan among K, K = 4 % | symbolic check, K = 8 % "
                         "| imagination check, K = 8 % | ceiling: a valid plan among K, K = 8 % | imagined = executed "
-                        "board % |")
+                        "board % | objects seen exactly % | rescued / lost against the free plan, K = 8 |")
     assert len(lines) == 3  # the run without metrics/spell.json has no row
     assert lines[2] == ("| See-PP copy (ECSM + copy head) | random | workspace | 10 | 20.00 [5.67, 50.98] | "
                         "50.00 [23.66, 76.34] | 40.00 [16.82, 68.73] | 60.00 [31.27, 83.18] | 80.00 [49.02, 94.33] | "
-                        "70.00 [39.68, 89.22] | 100.00 [72.25, 100.00] | 75.00 [46.77, 91.11] of 12 |")
+                        "70.00 [39.68, 89.22] | 100.00 [72.25, 100.00] | 75.00 [46.77, 91.11] of 12 | "
+                        "90.00 [59.58, 98.21] | 6 / 1 |")
+    saved_before = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12)).encode()}
+    assert table_three([Run("workspace", NOW, read=saved_before.get)]).splitlines()[2].endswith(" of 12 | n/a | n/a |")
     assert "## Table III" in tables_markdown([Run("workspace", NOW, read=files.get)], [])
 
 
