@@ -34,24 +34,26 @@ tolerance:  # how far the run may move from the baseline (the same code on anoth
 committed:  # the default profile's results as committed (HEAD); the gate also checks dvc.lock against the tree
   metrics/planner.json:
     constrained.test_words.task_success: 100
-    free.test_words.task_success: 99  # issue 19's 99: 100.0 in canonical letters (95.25 before, naming letters;
-    # 90 was the floor then); the paper's blind GPT-2-medium scored 86.99
-    free.novel_test_words.task_success: 97  # issue 19's 97 on the 190 test words never seen in training: 100.0 (91.05)
-    free.simulator_spelled: 97  # 99.79: the free plans spelled in pybullet, colors copied from the scene (95.28)
-    free.videos_by_letters.repeated.valid_plans: 95  # 100.0 of the 93 test videos whose word repeats a letter (91.4)
+    free.test_words.task_success: 99  # issue 19's 99: 99.32 at 6 epochs (100.0 at 16; 95.25 naming letters, when
+    # 90 was the floor); the paper's blind GPT-2-medium scored 86.99
+    free.novel_test_words.task_success: 97  # issue 19's 97 on the 190 test words never seen in training: 98.95 (100.0)
+    free.simulator_spelled: 97  # 97.85: the free plans spelled in pybullet, colors copied from the scene (99.79 at 16
+    # epochs); issue 19's 95
+    free.videos_by_letters.repeated.valid_plans: 95  # 95.70 of the 93 test videos whose word repeats a letter (100.0)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
-    clean.inventory.exact_match: 95  # 98.37: what the loop starts from (94.59 with 4 px heat cells, 5 epochs)
+    clean.inventory.exact_match: 97  # 99.53 filled up to six letters: what the loop starts from (98.37 before; 94.59
+    # with 4 px heat cells, 5 epochs)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 99.58 (95 % Wilson 99.41-99.71 over 7456 slots); chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy: 99.64 (95 % Wilson 99.47-99.75 over 7456 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.955)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
     held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000845 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
-    success.imagined_k8.success: 93  # 96.14: the imagination check at K = 8 (95.71 [93.46, 97.20] before) (issue 20's target: 95;
-    # the floor was 87 until it passed 95, and is now under its interval)
-    success.free_plan.success: {below: success.imagined_k8.success, by: -0.01}  # imagining may lose no more than
-    # 1 % to the greedy free plan alone, from pixels. Since canonical letters the free plan is at the ceiling (96.35, a
-    # valid plan for every scene the OCR listed right), so the check can only tie it or lose the right plans it
-    # rejects: 96.14 (one scene). Until then it asked the check to win: 95.71 against 92.06
+    success.imagined_k8.success: 95  # 97.85 [96.10, 98.83]: the imagination check at K = 8, issue 20's 95 (96.14 with
+    # the acceptance by the word alone, the run before; the floor was 87 until the check passed 95)
+    success.free_plan.success: {below: success.imagined_k8.success, by: 0.005}  # imagining beats the greedy free plan, from
+    # pixels: 97.85 against 97.00 (5 scenes rescued, 1 lost). With the acceptance by the word alone it lost 1 % to it:
+    # it accepted plans naming a color the scene lacks, which the model imagined with the scene's letter of that name
+    seen.exact: 97  # 98.93: test scenes whose initial frame's OCR inventory is the scene's six objects exactly

@@ -322,11 +322,14 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
                   "plans in every column), the model imagines each, and the plan each way chooses is executed by the "
                   "scripted policy in pybullet on the scene: success when pybullet's board spells the word (95 % "
                   "Wilson interval). Symbolic check: the first plan valid for the word naming only objects the OCR "
-                  "listed. Imagination check: a plan whose imagined final board the OCR reads as the word, the most "
-                  "confident; none accepted is a failure. Ceiling: some plan of the K is valid on the scene's true "
-                  "objects (no check can do better with these plans). Imagined = executed: of the plans executed, "
-                  "how often the OCR's reading of the imagined final board is pybullet's board, letter and color in "
-                  "every slot.*"]
+                  "listed. Imagination check: a plan whose imagined final board the OCR reads as the word and as "
+                  "the plan's own board (letter and color in every slot), the most confident; none accepted is a "
+                  "failure. Ceiling: some plan of the K is valid on the scene's true objects (no check can do better "
+                  "with these plans). Imagined = executed: of the plans executed, how often the OCR's reading of the "
+                  "imagined final board is pybullet's board, letter and color in every slot. Objects seen exactly: "
+                  "scenes whose initial frame the OCR lists right, what every way plans on. Rescued / lost: scenes "
+                  "the imagination check spells and the free plan does not, and the other way (metrics/spell.json "
+                  "names each lost scene and how to replay it with `seepp spell`).*"]
     if planners:
         parts += ["## The planner", planner_table(planners),
                   "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "
