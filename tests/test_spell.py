@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from seepp.agent.spell import act_in, spell, symbolic_check
-from seepp.core.grammar import COLORS, N_SLOTS, Obj, apply_action, board_word
+from seepp.core.grammar import COLORS, N_SLOTS, GrammarError, Obj, apply_action, board_word, execute_plan, parse_action
 from seepp.evaluation.planner import Execution
 from seepp.core.policy import plan_actions, sample_order, valid_orders
 from seepp.ocr.model import Reading as OcrReading
@@ -254,6 +254,15 @@ def test_spell_refuses_bad_arguments_in_one_line(tmp_path, args, fragment):
 
 
 @pytest.mark.slow
+def _planned_board(steps: list[str]) -> list[dict | None] | None:
+    """The board a plan's steps build, as spell --json writes boards (None: the plan breaks a rule)."""
+    try:
+        board = execute_plan([parse_action(step) for step in steps])
+    except GrammarError:
+        return None
+    return [None if o is None else {"letter": o.letter, "color": o.color} for o in board]
+
+
 def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, tiny_ocr, tmp_path):
     """The command on tiny trained models (OCR, planner, CSM): the JSON says what was considered,
     chosen and executed, the exit code says whether a plan was accepted, the GIF is written then."""
@@ -284,5 +293,6 @@ def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, ti
     assert 1 <= len(summary["plans"]) + summary["unparsed_plans"] + summary["duplicate_plans"] <= 3
     for entry in summary["plans"]:
         assert len(entry["imagined_boards"]) == 5
-        assert entry["accepted"] == (entry["imagined_boards"][-1] == "QUIZ")
+        assert entry["accepted"] == (entry["imagined_boards"][-1] == "QUIZ"
+                                     and entry["imagined_final"]["board"] == _planned_board(entry["steps"]))
     assert (result.returncode == 0) == (summary["chosen"] is not None) == gif.is_file()

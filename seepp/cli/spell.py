@@ -72,7 +72,8 @@ def spell(task: str = typer.Argument(..., help='e.g. "Spell the word QUIZ" (or "
         _print(result, gif)
     if result.chosen is None:
         if not as_json:
-            typer.echo(f"error: no plan's imagined final board reads {word}: nothing executed", err=True)
+            typer.echo(f"error: no plan's imagined final board is its own board spelling {word}: nothing executed",
+                       err=True)
         raise typer.Exit(1)
 
 
@@ -115,6 +116,8 @@ def _print(result, gif: Path) -> None:
     typer.echo(f"{result.task}: the OCR sees {', '.join(o.text for o in result.seen)}")
     for i, candidate in enumerate(result.candidates):
         mark = "accepted" if candidate.accepted else "rejected"
+        if not candidate.accepted and candidate.final.word == result.word:  # the word, but not the plan's own board
+            mark += f" (imagined {', '.join(o.text for o in candidate.final.board)}: not the plan's own board)"
         typer.echo(f"\n# plan {i + 1}: imagined boards {' '.join(r.word for r in candidate.readings)}: {mark} "
                    f"(confidence {candidate.confidence:.3f}; symbolic check {'passes' if candidate.symbolic else 'fails'})")
         typer.echo("\n".join(action.text for action in candidate.plan))
