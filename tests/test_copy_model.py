@@ -17,7 +17,7 @@ from seepp.video.conditioning import Conditioner
 from seepp.video.copy_model import PROPOSALS, angle_of, crop, wrap
 from seepp.video.data import to_float
 from seepp.video.glyph_prior import GlyphPaster, letter_pixels
-from seepp.video.imagine import VideoPredictor, imagine
+from seepp.video.imagine import VideoPredictor, imagine, imagine_plans
 from seepp.video.model import build_model
 from seepp.video.scene_state import glyph_ids
 from seepp.video.train import StepVectors, model_config, train_video
@@ -147,6 +147,24 @@ def test_a_trained_copy_model_imagines_deterministically(ci_video, trained_copy)
     assert np.array_equal(frames, imagine(predictor, first, video["task"], plan, n_samples=2, seed=3))
     # something moved onto the board at every step
     assert all(np.abs(frames[:, t + 1].astype(int) - frames[:, t]).sum() > 0 for t in range(4))
+
+
+def test_rows_alike_are_planned_once_and_imagine_as_each_alone(ci_video, trained_copy, monkeypatch):
+    """Two samples of one plan and another plan from one frame: the first step's finders run on
+    2 rows, not 3, and every frame is what planning each row on its own gives."""
+    predictor = VideoPredictor(trained_copy["dir"])
+    video, other = ci_video["test"][0], ci_video["test"][1]
+    plans = [[parse_action(text) for text in v["plan"]] for v in (video, video, other)]
+    first = ci_video["test_data"].frames[0, 0].permute(1, 2, 0).numpy()
+    model, rows = predictor.model, []
+    plan_step = model.plan_step
+    monkeypatch.setattr(model, "plan_step", lambda frame, *rest: rows.append(len(frame)) or plan_step(frame, *rest))
+    frames = imagine_plans(predictor, first, video["task"], plans, seed=3)
+    assert plans[0][0] != plans[2][0] and rows == [2, 3, 3, 3]
+    every_row = lambda keys, dim, return_inverse: (keys, torch.arange(len(keys)))  # noqa: E731 (no row alike)
+    monkeypatch.setattr(torch, "unique", every_row)
+    alone = imagine_plans(predictor, first, video["task"], plans, seed=3)
+    assert np.abs(frames.astype(int) - alone).max() <= 1  # the same up to rounding
 
 
 @pytest.mark.slow

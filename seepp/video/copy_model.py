@@ -54,6 +54,7 @@ from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import CROP, crops_at  # the glyph reader's view (a board letter is about 9 px tall)
 from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, disc, letter_mask, move_pixels
+from seepp.nn.training import channels_last
 from seepp.video.concepts import ConceptSlots
 from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
 from seepp.video.lstm import kl_divergence
@@ -108,7 +109,8 @@ class Trunk(nn.Module):
         self.out_dim = 2 * w
 
     def forward(self, frame: torch.Tensor) -> torch.Tensor:
-        x = self.stem(torch.cat([frame - 0.5, coordinates(frame.shape[0], frame.shape[-1], frame.device)], 1))
+        position = coordinates(frame.shape[0], frame.shape[-1], frame.device)
+        x = self.stem(channels_last(torch.cat([frame - 0.5, position], 1)))
         d1 = self.down1(x)
         d2 = self.down2(d1)
         d3 = self.down3(d2)
@@ -126,7 +128,7 @@ class Reader(nn.Module):
                                  nn.Linear(4 * w * 16, 128), nn.LeakyReLU(0.2, inplace=True), nn.Linear(128, _READ))
 
     def forward(self, crops: torch.Tensor) -> dict[str, torch.Tensor]:
-        out = self.net(crops - 0.5)
+        out = self.net(channels_last(crops - 0.5))
         letters = len(LETTERS) + len(COLORS)
         return {"letter": F.log_softmax(out[:, :len(LETTERS)], 1), "color": F.log_softmax(out[:, len(LETTERS):letters], 1),
                 "angle": F.log_softmax(out[:, letters:], 1)}
@@ -464,10 +466,12 @@ class CopyModel(nn.Module):
         slots = self.slots(seen)
         board_angle = torch.atan2(slots[:, -1, 0] - slots[:, 0, 0], slots[:, -1, 1] - slots[:, 0, 1])
         relation = self.relation(vectors[:, 2]).argmax(1)
-        # the reference stands on the board: which slot holds it
-        at, _, _ = self.best_match(seen, which, nearest_cell(slots, size), glyphs[:, 2:], vectors[:, 3])
-        beside = at + torch.where(relation == RELATIONS.index("left_of"), -1, 1)
-        slot = torch.where(relation < N_SLOTS, relation, beside.clamp(0, N_SLOTS - 1))
+        slot = relation
+        if (relation >= N_SLOTS).any():  # left or right of a reference (a plan's first step names a slot)
+            # the reference stands on the board: which slot holds it
+            at, _, _ = self.best_match(seen, which, nearest_cell(slots, size), glyphs[:, 2:], vectors[:, 3])
+            beside = at + torch.where(relation == RELATIONS.index("left_of"), -1, 1)
+            slot = torch.where(relation < N_SLOTS, relation, beside.clamp(0, N_SLOTS - 1))
         return {"source": source, "target": slots[which, slot], "turn": wrap(board_angle - angle),
                 "global": seen["global"], "slot": slot}
 
@@ -477,9 +481,16 @@ class CopyModel(nn.Module):
         """first [B, 3, 64, 64] -> [B, steps + 1, 3, 64, 64]; glyphs [B, steps, 4]."""
         frames = [first]
         for t in range(steps):
-            found = self.plan_step(frames[-1], vectors[:, t], glyphs[:, t])
-            composite, held, placed = self.composite(frames[-1], found["source"], found["target"], found["turn"])
-            g = found["global"]
+            # rows alike in frame and phrase (samples of one plan, or plans sharing a first step, from one
+            # initial frame) find and copy alike: done once each (most of a step's cost is the finders')
+            keys = torch.cat([frames[-1].flatten(1), vectors[:, t].flatten(1), glyphs[:, t].to(first.dtype)], 1)
+            _, alike = torch.unique(keys, dim=0, return_inverse=True)
+            once = torch.full((int(alike.max()) + 1,), len(alike), device=first.device).scatter_reduce(
+                0, alike, torch.arange(len(alike), device=first.device), "amin")
+            found = self.plan_step(frames[-1][once], vectors[once, t], glyphs[once, t])
+            composite, held, placed = (x[alike] for x in self.composite(frames[-1][once], found["source"],
+                                                                        found["target"], found["turn"]))
+            g = found["global"][alike]
             z, _, _ = self._gaussian(self.prior, torch.cat([g, self.concepts(g, vectors[:, t])], 1), generator)
             frames.append(self.fill(composite, frames[-1], held, placed, z))
         return torch.stack(frames, 1)
