@@ -93,18 +93,24 @@ FEEDS = {
 HEADLINE_FEED = "constrained_true_objects"
 
 
+def read_samples(reader, videos: np.ndarray, keyframes: list[int]) -> list[list]:
+    """videos [S, T, H, W, 3] -> per sample, the OCR's readings of its keyframes (one reader call)."""
+    readings = reader.read(videos[:, keyframes].reshape(-1, *videos.shape[2:]))
+    return [readings[s * len(keyframes):(s + 1) * len(keyframes)] for s in range(len(videos))]
+
+
 class _Tally:
     """The OCR's readings of one feed's imagined keyframes, summed over test videos."""
 
     def __init__(self):
         self.counts, self.finals, self.unplanned, self.unexecutable = [], [], 0, 0
 
-    def add(self, reader, videos: np.ndarray, keyframes: list[int], plan, word: str) -> None:
-        for sample in videos:
-            readings = reader.read(sample[keyframes])
+    def add(self, readings: list[list], plan, word: str) -> None:
+        """readings: per sample, the OCR's readings of its keyframes (`read_samples`)."""
+        for sample in readings:
             if plan is not None:
-                self.counts.append(keyframe_counts([r.board for r in readings[1:]], plan))
-            self.finals.append(final_letters(readings[-1].board, word))
+                self.counts.append(keyframe_counts([r.board for r in sample[1:]], plan))
+            self.finals.append(final_letters(sample[-1].board, word))
 
     def curve(self) -> list[dict]:
         return [{"keyframe": k + 1, **{key: row[key] for key in ("slots", "letter", "color", "both")}}
@@ -135,6 +141,10 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
         # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
         # the constrained one), so each distinct plan is imagined once.
         imagined_along = {tuple(truth_plan): imagined}
+        read_along = {}  # the OCR's readings of each plan's imagined keyframes: the feeds' plans mostly agree
+        # a plan depends on the objects as a set (the prompt lists them sorted): the OCR's inventory, when
+        # right, plans as the true objects do
+        plans_for = {}
         scores = frame_scores(imagined, truth, lpips)
         per_frame.append(scores)
         per_video.append({**{name: values.mean(1) for name, values in scores.items()},
@@ -148,7 +158,10 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
             plan = None
             if predictor.needs_plan:
                 objects = list(reader.read(truth[:1])[0].inventory) if from_pixels else video_objects(video)
-                (plan,) = planner.plan(video["word"], objects, constrained=constrained)
+                asked = (frozenset(objects), constrained)
+                if asked not in plans_for:
+                    (plans_for[asked],) = planner.plan(video["word"], objects, constrained=constrained)
+                plan = plans_for[asked]
                 if plan is None:
                     tally.unplanned += 1
                     continue
@@ -161,10 +174,12 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
             # a model told no plan imagines the same frames whatever the plan: reuse them
             if plan and tuple(plan) not in imagined_along:
                 imagined_along[tuple(plan)] = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i)
-            piped = imagined_along[tuple(plan)] if plan else imagined
-            tally.add(reader, piped, keyframes, plan, video["word"])
+            key = tuple(plan) if plan else tuple(truth_plan)
+            if key not in read_along:
+                read_along[key] = read_samples(reader, imagined_along[key], keyframes)
+            tally.add(read_along[key], plan, video["word"])
         if headline_plan is not None or not predictor.needs_plan:
-            copy_tally.add(reader, copy, keyframes, headline_plan, video["word"])
+            copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"])
         if len(samples) < 3:
             planned = [a.text for a in headline_plan] if headline_plan else None
             samples.append({"video_id": video["video_id"], "task": video["task"], "truth": truth,
