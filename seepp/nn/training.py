@@ -16,12 +16,6 @@ def device() -> torch.device:
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
-def channels_last(images: torch.Tensor) -> torch.Tensor:
-    """images [B, C, H, W] laid out channels-last: the CPU's convolutions over the small frames and
-    crops here run 1.2-1.6x as fast so, training and imagining (the values are the same)."""
-    return images.contiguous(memory_format=torch.channels_last)
-
-
 def warmup_cosine(optimizer: torch.optim.Optimizer, total_steps: int) -> torch.optim.lr_scheduler.LambdaLR:
     """Linear warm-up over the first 5% of the steps, then cosine decay towards zero."""
     warmup = max(1, total_steps // 20)
