@@ -29,7 +29,7 @@ from seepp.core.grammar import COLORS, LETTERS, N_SLOTS, Obj
 from seepp.core.paths import OCR_DIR
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import crops_at, images_to_tensor
-from seepp.nn.training import load_checkpoint, load_weights
+from seepp.nn.training import channels_last, load_checkpoint, load_weights
 from seepp.sim.scene import SCENE_LETTERS
 
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
@@ -58,7 +58,7 @@ class Locator(nn.Module):
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """slot maps [B, 4, 16, 16] (each a distribution over cells), letter heat logits [B, 32, 32]."""
-        fine = self.fine(images - 0.5)
+        fine = self.fine(channels_last(images - 0.5))
         coarse = self.coarse(fine)
         slots = (self.slots(coarse) + self.slot_prior).flatten(2).softmax(-1).view(-1, N_SLOTS, CELLS, CELLS)
         heat = self.heat(torch.cat([fine, F.interpolate(coarse, scale_factor=2, mode="nearest")], 1))
@@ -75,7 +75,7 @@ class GlyphReader(nn.Module):
         self.color = nn.Linear(hidden, N_COLOR_CLASSES)  # the color classifier
 
     def forward(self, crops: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        features = self.trunk(crops - 0.5)
+        features = self.trunk(channels_last(crops - 0.5))
         return self.letter(features), self.color(features)
 
 
@@ -162,11 +162,16 @@ def _objects(letter_logits: torch.Tensor, color_logits: torch.Tensor) -> tuple[l
 def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
     """images [B, 3, 64, 64] in [0, 1] -> one Reading per frame."""
     slot_maps, heat = net.locator(images)
-    board, confidence = _objects(*net.glyphs(crops_at(images, expected_position(slot_maps))))
+    peaks = heat_peaks(heat, at_least=SCENE_LETTERS)
+    # the slots' crops and every frame's letters' crops, read in one call
+    crops = torch.cat([crops_at(images, expected_position(slot_maps))]
+                      + [crops_at(images[b:b + 1], found[None]) for b, found in enumerate(peaks) if len(found)])
+    objects, confidence = _objects(*net.glyphs(crops))
+    board, letters = objects[:len(images) * N_SLOTS], iter(objects[len(images) * N_SLOTS:])
     readings = []
-    for b, peaks in enumerate(heat_peaks(heat, at_least=SCENE_LETTERS)):
-        found = _objects(*net.glyphs(crops_at(images[b:b + 1], peaks[None])))[0] if len(peaks) else []
-        readings.append(Reading(tuple(board[b * N_SLOTS:(b + 1) * N_SLOTS]), tuple(sorted({o for o in found if o})),
+    for b, found in enumerate(peaks):
+        inventory = [next(letters) for _ in range(len(found))]
+        readings.append(Reading(tuple(board[b * N_SLOTS:(b + 1) * N_SLOTS]), tuple(sorted({o for o in inventory if o})),
                                 tuple(confidence[b * N_SLOTS:(b + 1) * N_SLOTS])))
     return readings
 
