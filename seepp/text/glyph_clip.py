@@ -11,6 +11,7 @@ saved as a state dict that open_clip loads with `pretrained=<path>`.
 from __future__ import annotations
 
 import math
+from functools import cache
 from pathlib import Path
 
 import matplotlib
@@ -83,6 +84,11 @@ def _draw_centred(layer: Image.Image, letter: str, font, offset) -> None:
     draw.text((x, y), letter, fill=255, font=font)
 
 
+@cache
+def _font(font_file: str, size: int) -> ImageFont.FreeTypeFont:
+    return ImageFont.truetype(str(FONT_DIR / font_file), size)  # loading one cost as much as drawing a glyph
+
+
 def render_glyph(letter: str, color: str, font_file: str, rng: np.random.Generator, size: int,
                  max_angle: float = 180.0) -> Image.Image:
     """One letter, drawn at twice the size and shrunk (anti-aliased), turned by up to max_angle degrees.
@@ -91,7 +97,7 @@ def render_glyph(letter: str, color: str, font_file: str, rng: np.random.Generat
     board slots showing at the edges, or drawn small and enlarged (the OCR's crops are
     16 px, a board letter about 9 px tall)."""
     big = 2 * size
-    font = ImageFont.truetype(str(FONT_DIR / font_file), int(big * rng.uniform(0.45, 0.8)))
+    font = _font(font_file, int(big * rng.uniform(0.45, 0.8)))
     shift = rng.uniform(-0.12, 0.12, 2) * big
     layer, neighbours = Image.new("L", (big, big), 0), Image.new("L", (big, big), 0)
     _draw_centred(layer, letter, font, shift)
