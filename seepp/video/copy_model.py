@@ -54,6 +54,7 @@ from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import CROP, crops_at  # the glyph reader's view (a board letter is about 9 px tall)
 from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, disc, letter_mask, move_pixels
+from seepp.nn.training import channels_last
 from seepp.video.concepts import ConceptSlots
 from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
 from seepp.video.lstm import kl_divergence
@@ -80,11 +81,6 @@ SURE_INK = INK_DISTANCE + 0.1  # RGB distance from the table's color past which 
 READ_JITTER = 1.5  # pixels: the reader learns from crops this far off each letter's centre, as far as the
 # finder's point may be (1.4 px for 1 letter in 100 on the test scenes)
 _READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
-
-
-def channels_last(images: torch.Tensor) -> torch.Tensor:
-    # the CPU's convolutions over these small frames and crops run 1.2-1.6x as fast so (the values are the same)
-    return images.contiguous(memory_format=torch.channels_last)
 
 
 def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
