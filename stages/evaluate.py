@@ -15,6 +15,7 @@ from seepp.core.params import EvaluateParams, load_params
 from seepp.core.paths import KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR, VIDEO_METRICS
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
+from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import split_name, train_test
 from seepp.data.viz import side_by_side_gif, step_captions
@@ -45,7 +46,8 @@ def main():
         frames = read_frames(MANIFEST_DIR)
         with progress_bar(f"evaluate {predictor.kind}", total=len(test)) as advance:
             metrics, curve, samples = evaluate_model(predictor, reader, planner, test, frames,
-                                                     n_samples, params["seed"], lpips, advance)
+                                                     n_samples, params["seed"], lpips, advance,
+                                                     workers=default_workers())
         write_showcase(predictor, planner, reader, showcase_videos(videos, per_split), frames, params["seed"],
                        SHOWCASE_DIR)
         metrics = {"model": predictor.kind, "split": split, **metrics}

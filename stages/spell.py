@@ -14,6 +14,7 @@ from seepp.core.params import SpellParams, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SPELL_METRICS, VIDEO_DIR
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
+from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import split_name, train_test
 from seepp.ocr.model import OcrReader
@@ -39,7 +40,8 @@ def main():
         try:
             with progress_bar(f"spell {predictor.kind}", total=len(test)) as advance:
                 metrics = evaluate_spelling(Planner(PLANNER_DIR), OcrReader(OCR_DIR), predictor_imagine(predictor),
-                                            world, test, initial, spell.k, spell.checks, params["seed"], advance)
+                                            world, test, initial, spell.k, spell.checks, params["seed"], advance,
+                                            workers=default_workers())
         finally:
             world.close()
         metrics = {"model": predictor.kind, "split": split, **metrics}

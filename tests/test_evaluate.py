@@ -161,6 +161,25 @@ def test_ocr_scores_of_ground_truth_keyframes_are_perfect(tiny_ocr):
     assert percentages(keyframe_counts([r.board for r in readings[1:]], another))["both"] < 50
 
 
+def test_an_evaluation_on_worker_processes_scores_as_one(tiny_csm, tiny_ocr):
+    """Each test video on its own forked worker (one thread each, as here): the same metrics and samples."""
+    import torch
+
+    test = tiny_csm["test"][:3]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a worker's convolutions on one thread: the same sums, to the bit
+    try:
+        alone, workers = (evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], TruthPlanner(test), test,
+                                         tiny_csm["frames"], n_samples=2, seed=0, lpips=None, workers=n)
+                          for n in (1, 2))
+    finally:
+        torch.set_num_threads(threads)
+    assert workers[:2] == alone[:2]
+    assert [s["video_id"] for s in workers[2]] == [v["video_id"] for v in test]
+    for a, b in zip(alone[2], workers[2]):
+        assert (a["imagined"] == b["imagined"]).all()
+
+
 def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr, monkeypatch):
     import seepp.evaluation.video as evaluation
 

@@ -196,7 +196,7 @@ def _rgb(tmp_path):
 
 
 def test_seepp_workers_must_be_a_number(monkeypatch):
-    from seepp.data.render import default_workers
+    from seepp.core.workers import default_workers
 
     for bad in ("abc", "0", "-1", "2.5"):
         monkeypatch.setenv("SEEPP_WORKERS", bad)

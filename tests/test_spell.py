@@ -197,6 +197,9 @@ def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_
         return _truth_imaginer(world, scenes[task.split()[-1]], reader)(frame, task, plans, seed)
 
     metrics = evaluate_spelling(planner, reader, truth, world, test, frames, k=4, checks=(2, 4), seed=0)
+    # each scene on its own worker process (forked: it inherits the world, the fakes): the same counts
+    assert evaluate_spelling(planner, reader, truth, world, test, frames, k=4, checks=(2, 4), seed=0,
+                             workers=2) == metrics
     rates = {way: scores["successes"] for way, scores in metrics["success"].items()}
     assert rates == {"free_plan": 0, "symbolic_k2": 0, "imagined_k2": 0, "any_valid_k2": 0,
                      "symbolic_k4": 2, "imagined_k4": 2, "any_valid_k4": 2}

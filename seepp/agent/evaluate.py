@@ -10,8 +10,10 @@ every way, so the ways differ only in how they choose.
 from __future__ import annotations
 
 from seepp.agent.spell import Candidate, best_accepted, distinct_plans, imagined_candidates, sampled_plans
+from seepp.core.errors import SeeppError
 from seepp.core.grammar import Action, board_word
 from seepp.core.numbers import percent
+from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
 from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid, scene_from_video
 
@@ -37,60 +39,84 @@ def _first(plans: list[list[Action] | None], test) -> list[Action] | None:
     return next((plan for plan in plans if plan is not None and test(plan)), None)
 
 
-def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
-                      checks: tuple[int, ...], seed: int, advance=lambda n=1: None) -> dict:
-    """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json."""
+def _spell_scene(planner, reader, imagine, world, video: dict, frame, k: int, checks: tuple[int, ...],
+                 sample_seed: int) -> dict:
+    """One test scene through the loop -> what it adds to each count (`_add`)."""
     ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
     successes = dict.fromkeys(ways, 0)
     acted = {way: 0 for way in ways if not way.startswith("any_valid")}  # any_valid is decided, never executed
     fidelity = {"plans": 0, "board": 0, "word": 0}
-    unparsed = duplicates = distinct_total = seen_exact = 0
     rescued, lost = {n: 0 for n in checks}, {n: [] for n in checks}
     by_color = planner.scene_aware
-    for i, video in enumerate(test_videos):
-        word, frame, scene = video["word"], initial_frames[i], scene_from_video(video)
-        seen = list(reader.read(frame[None])[0].inventory)
-        objects = video_objects(video)
-        seen_right = set(seen) == set(objects)
-        seen_exact += seen_right
-        plans = sampled_plans(planner, word, seen, k, seed + i)
-        distinct, n_unparsed, n_duplicates = distinct_plans(plans)
-        unparsed, duplicates, distinct_total = unparsed + n_unparsed, duplicates + n_duplicates, distinct_total + len(distinct)
-        candidates = imagined_candidates(word, frame, distinct, seen, reader, imagine, seed + i)
-        of_plan = {tuple(c.plan): c for c in candidates}
-        executions: dict[tuple, Execution] = {}
+    word, scene = video["word"], scene_from_video(video)
+    seen = list(reader.read(frame[None])[0].inventory)
+    objects = video_objects(video)
+    seen_right = set(seen) == set(objects)
+    plans = sampled_plans(planner, word, seen, k, sample_seed)
+    distinct, unparsed, duplicates = distinct_plans(plans)
+    candidates = imagined_candidates(word, frame, distinct, seen, reader, imagine, sample_seed)
+    of_plan = {tuple(c.plan): c for c in candidates}
+    executions: dict[tuple, Execution] = {}
 
-        def execute(plan: list[Action] | None, way: str) -> bool:
-            if plan is None:
-                return False
-            key = tuple(plan)
-            if key not in executions:
-                executions[key] = execute_in_simulator(world, scene, plan, by_color, keyframes=False)
-            acted[way] += executions[key].executed
-            successes[way] += executions[key].spells(word)
-            return executions[key].spells(word)
+    def execute(plan: list[Action] | None, way: str) -> bool:
+        if plan is None:
+            return False
+        key = tuple(plan)
+        if key not in executions:
+            executions[key] = execute_in_simulator(world, scene, plan, by_color, keyframes=False)
+        acted[way] += executions[key].executed
+        successes[way] += executions[key].spells(word)
+        return executions[key].spells(word)
 
-        free_spelled = execute(plans[0], "free_plan")
-        for n in checks:
-            first_n = plans[:n]
-            execute(_first(first_n, lambda p: of_plan[tuple(p)].symbolic), f"symbolic_k{n}")
-            among: list[Candidate] = [of_plan[tuple(p)] for p in distinct_plans(first_n)[0]]
-            chosen = best_accepted(among)
-            imagined_spelled = execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
-            rescued[n] += imagined_spelled and not free_spelled
-            if free_spelled and not imagined_spelled:
-                lost[n].append({"video_id": video["video_id"], "word": word, "sample_seed": seed + i,
-                                "seen_right": seen_right, "why": "no plan accepted" if chosen is None
-                                else "the chosen plan did not spell the word in pybullet"})
-            successes[f"any_valid_k{n}"] += _first(first_n, lambda p: is_valid(word, p) and ground(
-                p, objects, by_color) is not None) is not None
-        for key, execution in executions.items():
-            if execution.board is not None:
-                imagined = of_plan[key].final.board
-                fidelity["plans"] += 1
-                fidelity["board"] += tuple(imagined) == execution.board
-                fidelity["word"] += board_word(list(imagined)) == board_word(list(execution.board))
-        advance()
+    free_spelled = execute(plans[0], "free_plan")
+    for n in checks:
+        first_n = plans[:n]
+        execute(_first(first_n, lambda p: of_plan[tuple(p)].symbolic), f"symbolic_k{n}")
+        among: list[Candidate] = [of_plan[tuple(p)] for p in distinct_plans(first_n)[0]]
+        chosen = best_accepted(among)
+        imagined_spelled = execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
+        rescued[n] += imagined_spelled and not free_spelled
+        if free_spelled and not imagined_spelled:
+            lost[n].append({"video_id": video["video_id"], "word": word, "sample_seed": sample_seed,
+                            "seen_right": seen_right, "why": "no plan accepted" if chosen is None
+                            else "the chosen plan did not spell the word in pybullet"})
+        successes[f"any_valid_k{n}"] += _first(first_n, lambda p: is_valid(word, p) and ground(
+            p, objects, by_color) is not None) is not None
+    for key, execution in executions.items():
+        if execution.board is not None:
+            imagined = of_plan[key].final.board
+            fidelity["plans"] += 1
+            fidelity["board"] += tuple(imagined) == execution.board
+            fidelity["word"] += board_word(list(imagined)) == board_word(list(execution.board))
+    return {"successes": successes, "acted": acted, "fidelity": fidelity, "unparsed": unparsed,
+            "duplicates": duplicates, "distinct": len(distinct), "seen_exact": int(seen_right),
+            "rescued": rescued, "lost": lost}
+
+
+def _add(total: dict, scene: dict) -> dict:
+    """Counts summed, lists joined, key by key."""
+    for key, value in scene.items():
+        if isinstance(value, dict):
+            _add(total.setdefault(key, {}), value)
+        else:
+            total[key] = total.get(key, [] if isinstance(value, list) else 0) + value
+    return total
+
+
+def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
+                      checks: tuple[int, ...], seed: int, advance=lambda n=1: None, workers: int = 1) -> dict:
+    """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json. Test scene i
+    samples its plans (and imagines) from seed + i, so `workers` (seepp.core.workers) changes no count."""
+    if not test_videos:
+        raise SeeppError("spell: the split has no test scenes to spell")
+    ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
+    scenes = map_forked(lambda i: _spell_scene(planner, reader, imagine, world, test_videos[i], initial_frames[i],
+                                               k, checks, seed + i), len(test_videos), workers, advance)
+    total = {}
+    for scene in scenes:
+        _add(total, scene)
+    successes, acted, fidelity = total["successes"], total["acted"], total["fidelity"]
+    rescued, lost = total["rescued"], total["lost"]
     n_videos = len(test_videos)
     results = {way: {"videos": n_videos, "successes": successes[way], "success": percent(successes[way], n_videos),
                      **({"executed": acted[way]} if way in acted else {}),
@@ -98,14 +124,14 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
     return {
         "test_videos": n_videos, "k": k, "checks": list(checks),
         "success": results,
-        "seen": {"exact": percent(seen_exact, n_videos), "scenes": seen_exact, "how": HOW["seen"]},
+        "seen": {"exact": percent(total["seen_exact"], n_videos), "scenes": total["seen_exact"], "how": HOW["seen"]},
         "against_free_plan": {f"imagined_k{n}": {"rescued": rescued[n], "lost": len(lost[n]), "lost_scenes": lost[n]}
                               for n in checks} | {"how": HOW["against_free_plan"]},
         "fidelity": {"plans": fidelity["plans"], "board": percent(fidelity["board"], fidelity["plans"]),
                      "board_matches": fidelity["board"], "word": percent(fidelity["word"], fidelity["plans"]),
                      "word_matches": fidelity["word"], "how": HOW["fidelity"]},
-        "plans": {"distinct_per_video": round(distinct_total / max(n_videos, 1), 3), "unparsed": unparsed,
-                  "duplicates": duplicates,
+        "plans": {"distinct_per_video": round(total["distinct"] / max(n_videos, 1), 3), "unparsed": total["unparsed"],
+                  "duplicates": total["duplicates"],
                   "how": "of the k plans per test scene: distinct parsed ones (each imagined once), ones that did not "
                          "parse, repeats of an earlier one"},
     }

@@ -37,7 +37,7 @@ def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option
     """Videos/s, frames/s and peak memory of rendering, keyframe-only and dense, each beside the
     renderer's own limit (the same frames rendered with nothing else); then the render stage on
     `--workers` processes, keyframe-only."""
-    from seepp.data.render import default_workers
+    from seepp.core.workers import default_workers
     from seepp.experiments.bench import bench_render
 
     at_least(videos, 1, "--videos")

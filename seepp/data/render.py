@@ -8,13 +8,11 @@ when every shard and the index are complete.
 
 from __future__ import annotations
 
-import ctypes
 import io
 import json
 import multiprocessing
 import os
 import shutil
-import signal
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -31,6 +29,7 @@ from seepp.core.grammar import task_text
 from seepp.core.params import DataParams, RenderParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.core.progress import progress_bar
+from seepp.core.workers import default_workers, die_with_parent
 from seepp.data import schemas
 from seepp.data.words import load_words
 from seepp.sim.episode import Episode, EpisodeFailed, run_episode
@@ -165,25 +164,6 @@ def render_shard(shard: int, jobs: list[VideoJob], data: DataParams, render: Ren
             "rejected": sum(v["rejected"] for v in videos), "files": files}
 
 
-def default_workers() -> int:
-    """$SEEPP_WORKERS, else one per CPU core this process may use."""
-    value = os.environ.get("SEEPP_WORKERS")
-    if not value:
-        return len(os.sched_getaffinity(0))
-    if not value.isdigit() or int(value) < 1:
-        raise SeeppError(f"SEEPP_WORKERS must be a whole number of processes, at least 1, got {value!r}")
-    return int(value)
-
-
-def _die_with_parent() -> None:
-    """A render worker's first act (Linux): the kernel kills it when the render process dies,
-    so a SIGKILLed render leaves no orphans behind."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: workers exit when they find the pool's pipe closed
-        pass
-
-
 def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: RenderParams, out_dir: Path,
                    workers: int, show_progress: bool) -> list[dict]:
     results = []
@@ -195,7 +175,7 @@ def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: Rende
             return results
         # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=_die_with_parent) as pool:
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=die_with_parent) as pool:
             futures = [pool.submit(render_shard, k, s, data, render, out_dir) for k, s in enumerate(shards)]
             for future, shard_jobs in zip(futures, shards):
                 results.append(future.result())

@@ -21,6 +21,7 @@ import numpy as np
 
 from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, GrammarError, execute_plan, parse_action
 from seepp.core.numbers import percent
+from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
 from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percentages
@@ -112,6 +113,12 @@ class _Tally:
                 self.counts.append(keyframe_counts([r.board for r in sample[1:]], plan))
             self.finals.append(final_letters(sample[-1].board, word))
 
+    def merge(self, other: _Tally) -> None:
+        self.counts += other.counts
+        self.finals += other.finals
+        self.unplanned += other.unplanned
+        self.unexecutable += other.unexecutable
+
     def curve(self) -> list[dict]:
         return [{"keyframe": k + 1, **{key: row[key] for key in ("slots", "letter", "color", "both")}}
                 for k in range(N_SLOTS) for row in [percentages([c[k] for c in self.counts])]]
@@ -125,66 +132,87 @@ class _Tally:
                                        "accuracy": percent(sum(self.finals), N_SLOTS * len(self.finals))}}
 
 
+def _tallies(predictor) -> dict[str, _Tally]:
+    """One per feed; a model told no plan is scored on the headline alone."""
+    return {name: _Tally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: _Tally()}
+
+
+def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, n_samples: int, sample_seed: int,
+                    lpips: Lpips | None, vdp: ColorVideoVdp, keep_sample: bool) -> dict:
+    """One test video, truth [T, H, W, 3] -> its scores and its feeds' tallies (merged by `evaluate_model`)."""
+    feeds, copy_tally = _tallies(predictor), _Tally()
+    keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
+    truth_plan = [parse_action(text) for text in video["plan"]]
+    imagined = imagine(predictor, truth[0], video["task"], truth_plan, n_samples, sample_seed)
+    # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
+    # the constrained one), so each distinct plan is imagined once.
+    imagined_along = {tuple(truth_plan): imagined}
+    read_along = {}  # the OCR's readings of each plan's imagined keyframes: the feeds' plans mostly agree
+    # a plan depends on the objects as a set (the prompt lists them sorted): the OCR's inventory, when
+    # right, plans as the true objects do
+    plans_for = {}
+    scores = frame_scores(imagined, truth, lpips)
+    per_video = {**{name: values.mean(1) for name, values in scores.items()},
+                 "cvvdp_jod": np.array([vdp(sample, truth) for sample in imagined])}
+    copy = np.repeat(truth[None, :1], len(truth), axis=1)  # [1, T, H, W, 3]: the initial frame throughout
+    copy_per_video = {**{name: values.mean(1) for name, values in frame_scores(copy, truth, lpips).items()},
+                      "cvvdp_jod": np.array([vdp(copy[0], truth)])}
+    headline_plan = None
+    for name, tally in feeds.items():
+        _, constrained, from_pixels = FEEDS[name]
+        plan = None
+        if predictor.needs_plan:
+            objects = list(reader.read(truth[:1])[0].inventory) if from_pixels else video_objects(video)
+            asked = (frozenset(objects), constrained)
+            if asked not in plans_for:
+                (plans_for[asked],) = planner.plan(video["word"], objects, constrained=constrained)
+            plan = plans_for[asked]
+            if plan is None:
+                tally.unplanned += 1
+                continue
+            try:
+                execute_plan(plan)
+            except GrammarError:  # e.g. the same letter placed twice: there is no planned board to score
+                tally.unexecutable += 1
+                continue
+        headline_plan = plan if name == HEADLINE_FEED else headline_plan
+        # a model told no plan imagines the same frames whatever the plan: reuse them
+        if plan and tuple(plan) not in imagined_along:
+            imagined_along[tuple(plan)] = imagine(predictor, truth[0], video["task"], plan, n_samples, sample_seed)
+        key = tuple(plan) if plan else tuple(truth_plan)
+        if key not in read_along:
+            read_along[key] = read_samples(reader, imagined_along[key], keyframes)
+        tally.add(read_along[key], plan, video["word"])
+    if headline_plan is not None or not predictor.needs_plan:
+        copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"])
+    sample = None
+    if keep_sample:
+        planned = [a.text for a in headline_plan] if headline_plan else None
+        sample = {"video_id": video["video_id"], "task": video["task"], "truth": truth,
+                  "imagined": imagined[0], "true_plan": video["plan"], "plan": planned}
+    return {"scores": scores, "per_video": per_video, "copy_per_video": copy_per_video, "feeds": feeds,
+            "copy_tally": copy_tally, "sample": sample}
+
+
 def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, n_samples: int, seed: int,
-                   lpips: Lpips | None, advance=lambda n=1: None) -> tuple[dict, list[dict], list[dict]]:
-    """-> (metrics, per-keyframe curve rows, a few samples for GIFs)."""
+                   lpips: Lpips | None, advance=lambda n=1: None,
+                   workers: int = 1) -> tuple[dict, list[dict], list[dict]]:
+    """-> (metrics, per-keyframe curve rows, a few samples for GIFs). Test video i imagines from seed + i, so
+    `workers` (seepp.core.workers) changes no score."""
     data = read_sequences(frames, test_videos, predictor.mode)
     vdp = ColorVideoVdp(frames_per_second=2 if predictor.mode == "keyframe" else 2 * predictor.steps_per_action)
-    per_video, per_frame, samples = [], [], []
-    copy_per_video, copy_tally = [], _Tally()
-    feeds = {name: _Tally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: _Tally()}
-    keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
-    for i, video in enumerate(test_videos):
-        truth = data.frames[i].permute(0, 2, 3, 1).numpy()
-        truth_plan = [parse_action(text) for text in video["plan"]]
-        imagined = imagine(predictor, truth[0], video["task"], truth_plan, n_samples, seed + i)
-        # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
-        # the constrained one), so each distinct plan is imagined once.
-        imagined_along = {tuple(truth_plan): imagined}
-        read_along = {}  # the OCR's readings of each plan's imagined keyframes: the feeds' plans mostly agree
-        # a plan depends on the objects as a set (the prompt lists them sorted): the OCR's inventory, when
-        # right, plans as the true objects do
-        plans_for = {}
-        scores = frame_scores(imagined, truth, lpips)
-        per_frame.append(scores)
-        per_video.append({**{name: values.mean(1) for name, values in scores.items()},
-                          "cvvdp_jod": np.array([vdp(sample, truth) for sample in imagined])})
-        copy = np.repeat(truth[None, :1], len(truth), axis=1)  # [1, T, H, W, 3]: the initial frame throughout
-        copy_per_video.append({**{name: values.mean(1) for name, values in frame_scores(copy, truth, lpips).items()},
-                               "cvvdp_jod": np.array([vdp(copy[0], truth)])})
-        headline_plan = None
-        for name, tally in feeds.items():
-            _, constrained, from_pixels = FEEDS[name]
-            plan = None
-            if predictor.needs_plan:
-                objects = list(reader.read(truth[:1])[0].inventory) if from_pixels else video_objects(video)
-                asked = (frozenset(objects), constrained)
-                if asked not in plans_for:
-                    (plans_for[asked],) = planner.plan(video["word"], objects, constrained=constrained)
-                plan = plans_for[asked]
-                if plan is None:
-                    tally.unplanned += 1
-                    continue
-                try:
-                    execute_plan(plan)
-                except GrammarError:  # e.g. the same letter placed twice: there is no planned board to score
-                    tally.unexecutable += 1
-                    continue
-            headline_plan = plan if name == HEADLINE_FEED else headline_plan
-            # a model told no plan imagines the same frames whatever the plan: reuse them
-            if plan and tuple(plan) not in imagined_along:
-                imagined_along[tuple(plan)] = imagine(predictor, truth[0], video["task"], plan, n_samples, seed + i)
-            key = tuple(plan) if plan else tuple(truth_plan)
-            if key not in read_along:
-                read_along[key] = read_samples(reader, imagined_along[key], keyframes)
-            tally.add(read_along[key], plan, video["word"])
-        if headline_plan is not None or not predictor.needs_plan:
-            copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"])
-        if len(samples) < 3:
-            planned = [a.text for a in headline_plan] if headline_plan else None
-            samples.append({"video_id": video["video_id"], "task": video["task"], "truth": truth,
-                            "imagined": imagined[0], "true_plan": video["plan"], "plan": planned})
-        advance()
+    results = map_forked(lambda i: _evaluate_video(
+        predictor, reader, planner, test_videos[i], data.frames[i].permute(0, 2, 3, 1).numpy(), n_samples, seed + i,
+        lpips, vdp, keep_sample=i < 3), len(test_videos), workers, advance)
+    per_frame = [r["scores"] for r in results]
+    per_video = [r["per_video"] for r in results]
+    copy_per_video = [r["copy_per_video"] for r in results]
+    samples = [r["sample"] for r in results if r["sample"] is not None]
+    feeds, copy_tally = _tallies(predictor), _Tally()
+    for r in results:
+        for name, tally in r["feeds"].items():
+            feeds[name].merge(tally)
+        copy_tally.merge(r["copy_tally"])
     headline = feeds[HEADLINE_FEED]
     curve = [{"keyframe": k + 1, **{key: None for key in ("letter", "color", "both")}} for k in range(N_SLOTS)]
     if headline.counts:
