@@ -133,6 +133,38 @@ def tiny_planner(tmp_path_factory):
     return Planner(out), videos, info | {"dir": out}
 
 
+def test_decoding_is_transformers_gpt2s(tiny_planner):
+    """seepp.planner.gpt2 reads the folder transformers saved and computes what GPT2LMHeadModel does:
+    the logits of a prompt (and of a token after it, from the cache), greedy and sampled plans."""
+    import torch
+    from transformers import AutoTokenizer, GPT2LMHeadModel
+
+    from seepp.core.grammar import planner_prompt
+    from seepp.data.manifest import video_objects
+    from seepp.planner.decoding import MAX_PLAN_TOKENS
+
+    planner, videos, _ = tiny_planner
+    theirs = GPT2LMHeadModel.from_pretrained(planner.model_dir).eval()
+    tokenizer = AutoTokenizer.from_pretrained(planner.model_dir)
+    video = videos[0]
+    prompt = planner_prompt(video["word"], video_objects(video))
+    ids = tokenizer(prompt, return_tensors="pt")["input_ids"]
+    assert planner.tokenizer.encode(prompt) == ids[0].tolist()
+    with torch.no_grad():
+        full = theirs(ids).logits
+        ours, cache = planner.model(ids[:, :-1])
+        assert torch.allclose(ours, full[:, -2], atol=1e-5)
+        ours, _ = planner.model(ids[:, -1:], cache)
+        assert torch.allclose(ours, full[:, -1], atol=1e-5)
+    for n in (1, 4):
+        torch.manual_seed(3)
+        written = theirs.generate(ids, max_new_tokens=min(MAX_PLAN_TOKENS, theirs.config.n_positions - ids.shape[1]),
+                                  do_sample=n > 1, num_return_sequences=n, top_k=0,
+                                  eos_token_id=tokenizer.eos_token_id, pad_token_id=tokenizer.pad_token_id)
+        texts = [f"{prompt} {tokenizer.decode(row, skip_special_tokens=False)}" for row in written[:, ids.shape[1]:]]
+        assert planner.generate_texts(video["word"], video_objects(video), n, seed=3, constrained=False) == texts
+
+
 def test_the_held_out_loss_is_reported_each_epoch_and_falls(tiny_planner):
     *_, info = tiny_planner
     losses = info["held_out_loss_by_epoch"]
@@ -253,7 +285,7 @@ def test_plan_cli_prints_json_for_a_scene(tiny_planner, tmp_path):
     columns = pa.schema([VIDEOS.field("video_id"), VIDEOS.field("objects")])  # what `plan --scene` reads
     pq.write_table(pa.Table.from_pylist([{"video_id": "v00000", "objects": video["objects"]}], schema=columns),
                    tmp_path / "videos.parquet")
-    model_dir = planner.model.name_or_path
+    model_dir = str(planner.model_dir)
     task = f"Spell the word {video['word']}"
     result = seepp("plan", task, "--model", model_dir, "--manifests", str(tmp_path), "--scene", "v00000",
                    "--json", "--num-plans", "2")
@@ -283,12 +315,12 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
     from seepp.planner.train import train_planner
 
     planner, videos, _ = tiny_planner
-    params = PlannerParams(base_model=planner.model.name_or_path, scene_aware=True,
+    params = PlannerParams(base_model=str(planner.model_dir), scene_aware=True,
                            augment_orders=False, recolorings=0, n_layer=1, n_embd=8, n_head=1, epochs=1,
                            batch_size=16, learning_rate=1e-4, seed=0)
     train_planner(videos, params, tmp_path / "tuned", show_progress=False)
     tuned = Planner(tmp_path / "tuned")
-    assert tuned.model.config.n_layer == planner.model.config.n_layer  # the base's architecture, not n_layer=1
+    assert tuned.model.config["n_layer"] == planner.model.config["n_layer"]  # the base's architecture, not n_layer=1
     assert tuned.plan(videos[0]["word"], video_objects(videos[0]))[0] is not None
     from seepp.core.errors import SeeppError
 
@@ -300,7 +332,7 @@ def test_fine_tuning_starts_from_a_saved_model(tiny_planner, tmp_path):
 @pytest.mark.slow
 def test_bench_plan_prints_json_rows_for_each_mode(tiny_planner):
     planner, _, _ = tiny_planner
-    result = seepp("bench", "plan", "--model", planner.tokenizer.name_or_path, "--plans", "8", "--json")
+    result = seepp("bench", "plan", "--model", str(planner.model_dir), "--plans", "8", "--json")
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert [(row["mode"], row["plans"]) for row in rows] == [
@@ -318,6 +350,7 @@ def test_the_planner_is_logged_as_an_mlflow_transformers_model(tiny_planner, tmp
     from seepp.core.grammar import planner_prompt
     from seepp.core.tracking import tracked_run
     from seepp.data.manifest import video_objects
+    from seepp.planner.gpt2 import generate
     from seepp.planner.train import log_mlflow_model
 
     planner, videos, info = tiny_planner
@@ -329,9 +362,10 @@ def test_the_planner_is_logged_as_an_mlflow_transformers_model(tiny_planner, tmp
     assert type(pipeline).__name__ == "TextGenerationPipeline"
     prompt = planner_prompt(videos[0]["word"], video_objects(videos[0]))
     ids = pipeline.tokenizer(prompt, return_tensors="pt")["input_ids"]
-    ours = planner.model.generate(ids, max_new_tokens=12, do_sample=False)
-    theirs = pipeline.model.generate(ids, max_new_tokens=12, do_sample=False)
-    assert (ours == theirs).all()
+    ours = generate(planner.model, ids[0].tolist(), 1, 12, planner.tokenizer.eos_token_id,
+                    planner.tokenizer.pad_token_id, sample=False)
+    theirs = pipeline.model.generate(ids, max_new_tokens=12, do_sample=False)[:, ids.shape[1]:]
+    assert ours.tolist() == theirs.tolist()
     assert mlflow.MlflowClient().get_run(run.run_id).info.status == "FINISHED"
 
 

@@ -21,18 +21,11 @@ from seepp.core.grammar import (
     planner_prompt,
 )
 from seepp.nn import training
+from seepp.planner.gpt2 import GPT2, WordTokenizer, generate
 from seepp.planner.letters import canonical_alphabet, inverse, rename_action, rename_obj
 
 PAD, UNK = "[PAD]", "[UNK]"
 MAX_PLAN_TOKENS = 160  # a plan is about 50 word-level tokens; a BPE base model needs more
-
-
-def quiet_transformers():
-    from transformers.utils import logging
-
-    logging.set_verbosity_error()
-    logging.disable_progress_bar()
-
 
 
 def valid_next_actions(word: str, board: list[Obj | None], scene: list[Obj] | None) -> list[Action]:
@@ -55,18 +48,21 @@ def valid_next_actions(word: str, board: list[Obj | None], scene: list[Obj] | No
 
 
 class ValidPlansOnly:
-    """A logits processor for `generate`: only tokens that can still end in a valid plan
-    survive, so a constrained plan always spells the word; the model chooses among them."""
+    """A logits processor for decoding (seepp.planner.gpt2.generate): only tokens that can still end
+    in a valid plan survive, so a constrained plan always spells the word; the model chooses among them."""
 
     def __init__(self, tokenizer, word: str, scene: list[Obj] | None, prompt_length: int):
         self.tokenizer, self.word, self.scene, self.prompt_length = tokenizer, word, scene, prompt_length
-        self.csep, self.eos = tokenizer.convert_tokens_to_ids(CSEP), tokenizer.eos_token_id
-        self._sep_length = len(tokenizer(SEP, add_special_tokens=False)["input_ids"])
+        self.csep, self.eos = tokenizer.token_id(CSEP), tokenizer.eos_token_id
+        self._sep_length = len(tokenizer.encode(SEP, special_tokens=False))
+        self._known: dict[Action, tuple[int, ...]] = {}  # each step asks again for the same few actions
 
     def _ids(self, action: Action) -> tuple[int, ...]:
-        # tokenized as it follows a separator, so BPE tokenizers see the leading space
-        ids = self.tokenizer(f"{SEP} {action.planner_text}", add_special_tokens=False)["input_ids"]
-        return tuple(ids[self._sep_length:])
+        if action not in self._known:
+            # tokenized as it follows a separator, so BPE tokenizers see the leading space
+            ids = self.tokenizer.encode(f"{SEP} {action.planner_text}", special_tokens=False)
+            self._known[action] = tuple(ids[self._sep_length:])
+        return self._known[action]
 
     def allowed(self, generated: list[int]) -> set[int]:
         board: list[Obj | None] = [None] * N_SLOTS
@@ -96,49 +92,38 @@ class ValidPlansOnly:
 
 
 class Planner:
-    """A trained planner, loaded from its folder."""
+    """A trained planner, loaded from its folder (transformers' format, decoded by seepp.planner.gpt2)."""
 
     def __init__(self, model_dir: Path):
-        from transformers import AutoTokenizer, GPT2LMHeadModel
-
-        quiet_transformers()
         model_dir = Path(model_dir)
         if not (model_dir / "config.json").is_file():
             raise SeeppError(f"no planner in {model_dir}: train it with `dvc repro planner_train`")
         try:
-            self.tokenizer = AutoTokenizer.from_pretrained(model_dir)
-            self.model = GPT2LMHeadModel.from_pretrained(model_dir).to(training.device()).eval()
-        except Exception as error:  # transformers raises OSError, ValueError, safetensors' own errors, ...
+            self.tokenizer = WordTokenizer(model_dir)
+            self.model = GPT2.load(model_dir).to(training.device())
+        except Exception as error:  # json, safetensors, tokenizers and state-dict errors alike
             first = str(error).strip().splitlines()[0][:160] if str(error).strip() else ""
             raise SeeppError(f"the planner in {model_dir} cannot be loaded ({type(error).__name__}: {first}): "
                              "retrain it with `dvc repro planner_train`") from None
-        self.scene_aware = bool(getattr(self.model.config, "seepp_scene_aware", False))
-        self.canonical_letters = bool(getattr(self.model.config, "seepp_canonical_letters", False))
+        self.model_dir = model_dir
+        self.scene_aware = bool(self.model.config.get("seepp_scene_aware", False))
+        self.canonical_letters = bool(self.model.config.get("seepp_canonical_letters", False))
 
     def generate_texts(self, word: str, scene: list[Obj] | None, n: int = 1, seed: int = 0,
                        constrained: bool = True) -> list[str]:
         """n continuations of the prompt: greedy for n == 1, sampled otherwise; with
         `constrained`, only valid plans can be written (see ValidPlansOnly). The texts are
         the model's own: a canonical-letters planner reads and writes canonical letters."""
-        from transformers import LogitsProcessorList
-
         if self.scene_aware and scene is None:
             raise SeeppError("this planner is scene-aware: give it a scene (--scene VIDEO_ID)")
         visible = scene if self.scene_aware else None
         prompt = planner_prompt(word, visible)
-        inputs = self.tokenizer(prompt, return_tensors="pt").to(self.model.device)
-        length = inputs["input_ids"].shape[1]
-        processors = LogitsProcessorList([ValidPlansOnly(self.tokenizer, word, visible, length)] if constrained else [])
+        ids = self.tokenizer.encode(prompt)
+        processor = ValidPlansOnly(self.tokenizer, word, visible, len(ids)) if constrained else None
         torch.manual_seed(seed)
-        with torch.no_grad():
-            output = self.model.generate(
-                **inputs, max_new_tokens=min(MAX_PLAN_TOKENS, self.model.config.n_positions - length),
-                logits_processor=processors,
-                do_sample=n > 1, num_return_sequences=n, top_k=0 if n > 1 else None,
-                eos_token_id=self.tokenizer.eos_token_id, pad_token_id=self.tokenizer.pad_token_id,
-            )
-        new = output[:, inputs["input_ids"].shape[1]:]
-        return [f"{prompt} {self.tokenizer.decode(ids, skip_special_tokens=False)}" for ids in new]
+        new = generate(self.model, ids, n, min(MAX_PLAN_TOKENS, self.model.config["n_positions"] - len(ids)),
+                       self.tokenizer.eos_token_id, self.tokenizer.pad_token_id, sample=n > 1, processor=processor)
+        return [f"{prompt} {self.tokenizer.decode(row.tolist())}" for row in new]
 
     def plan(self, word: str, scene: list[Obj] | None = None, n: int = 1, seed: int = 0,
              constrained: bool = True) -> list[list[Action] | None]:

@@ -25,11 +25,18 @@ from seepp.core.grammar import COLORS, EOS, LETTERS, SEP, SPECIAL_TOKENS
 from seepp.core.params import PlannerParams
 from seepp.nn import training
 from seepp.planner.corpus import training_texts
-from seepp.planner.decoding import PAD, UNK, quiet_transformers
+from seepp.planner.decoding import PAD, UNK
 
 # A capital letter not touching a lower-case one: the letters of "MATE", the "F" of
 # "F purple", but not the "P" of "Pick".
 _CAPITAL_ALONE = r"(?<![a-z])[A-Z](?![a-z])"
+
+
+def quiet_transformers():
+    from transformers.utils import logging
+
+    logging.set_verbosity_error()
+    logging.disable_progress_bar()
 
 
 def train_tokenizer(texts: list[str]):
