@@ -54,12 +54,12 @@ def glyph_outline(letter: str, height: float) -> shapely.MultiPolygon:
 
 def glyph_mesh_path(letter: str, height: float, thickness: float, cache_dir: Path | None = None) -> Path:
     """An OBJ file of the extruded glyph (base at z=0, top at z=thickness), made once."""
-    import trimesh
-
     cache_dir = Path(cache_dir or os.environ.get("SEEPP_CACHE", Path.home() / ".cache" / "seepp")) / "glyphs"
     key = hashlib.sha1(f"{FONT.get_name()}|{letter}|{height:.5f}|{thickness:.5f}".encode()).hexdigest()[:12]
     path = cache_dir / f"{letter}-{key}.obj"
     if not path.exists():
+        import trimesh  # a second to import: only when a glyph is first made
+
         parts = [trimesh.creation.extrude_polygon(p, thickness) for p in glyph_outline(letter, height).geoms]
         mesh = trimesh.util.concatenate(parts)
         mesh.unmerge_vertices()  # a vertex per face corner: flat shading, crisp letter edges
