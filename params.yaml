@@ -85,7 +85,7 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
     locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixel loss
 
 evaluate:  # the video model on its split's test videos
-  samples: 4  # z samples per test video (image metrics: mean over them and best of them)
+  samples: 2  # z samples per test video (image metrics: mean over them and best of them; 4 moved them by 0.01 at 1.3x the time)
   showcase: 3  # test videos of each split that every run imagines, for the report's figures and gallery
 
 spell:  # see, plan, predict, act on the split's test scenes

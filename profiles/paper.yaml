@@ -37,3 +37,5 @@ video:
   copy:
     width: 32
     epochs: 60
+evaluate:
+  samples: 4  # the laptop default is 2: on a GPU the extra samples cost little

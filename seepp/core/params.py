@@ -309,7 +309,7 @@ class VideoParams(Section):
 @dataclass(frozen=True)
 class EvaluateParams(Section):
     PATH = "evaluate"
-    samples: int = option(4, "z samples per test video (image metrics: mean over them and best of them)")
+    samples: int = option(2, "z samples per test video (image metrics: mean over them and best of them)")
     showcase: int = option(3, "test videos of each split every run imagines, for the report's figures and gallery")
 
     def __post_init__(self):
