@@ -45,15 +45,15 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
     clean.inventory.exact_match: 97  # 99.53 filled up to six letters: what the loop starts from (98.37 before; 94.59
     # with 4 px heat cells, 5 epochs)
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 99.64 (95 % Wilson 99.47-99.75 over 7456 slots); chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy: 99.70 (95 % Wilson 99.47-99.84 over 3728 slots); chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
-    image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.955)
+    image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.954)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
     held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000845 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
     success.imagined_k8.success: 95  # 97.85 [96.10, 98.83]: the imagination check at K = 8, issue 20's 95 (96.14 with
     # the acceptance by the word alone, the run before; the floor was 87 until the check passed 95)
     success.free_plan.success: {below: success.imagined_k8.success, by: 0.005}  # imagining beats the greedy free plan, from
-    # pixels: 97.85 against 97.00 (5 scenes rescued, 1 lost). With the acceptance by the word alone it lost 1 % to it:
+    # pixels: 97.85 against 97.21 (5 scenes rescued, 2 lost). With the acceptance by the word alone it lost 1 % to it:
     # it accepted plans naming a color the scene lacks, which the model imagined with the scene's letter of that name
     seen.exact: 97  # 98.93: test scenes whose initial frame's OCR inventory is the scene's six objects exactly
