@@ -256,7 +256,6 @@ def test_spell_refuses_bad_arguments_in_one_line(tmp_path, args, fragment):
     assert result.returncode == 2 and len(said) == 1 and fragment in said[0], result.stderr[-500:]
 
 
-@pytest.mark.slow
 def _planned_board(steps: list[str]) -> list[dict | None] | None:
     """The board a plan's steps build, as spell --json writes boards (None: the plan breaks a rule)."""
     try:
@@ -266,9 +265,13 @@ def _planned_board(steps: list[str]) -> list[dict | None] | None:
     return [None if o is None else {"letter": o.letter, "color": o.color} for o in board]
 
 
+@pytest.mark.slow
 def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, tiny_ocr, tmp_path):
     """The command on tiny trained models (OCR, planner, CSM): the JSON says what was considered,
-    chosen and executed, the exit code says whether a plan was accepted, the GIF is written then."""
+    chosen and executed, the exit code says whether a plan was accepted; the GIF shows the chosen plan
+    imagined beside executed, or, none accepted, every plan imagined."""
+    from PIL import Image
+
     from dataclasses import replace
 
     from seepp.core.params import PlannerParams, VideoParams
@@ -298,4 +301,9 @@ def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, ti
         assert len(entry["imagined_boards"]) == 5
         assert entry["accepted"] == (entry["imagined_boards"][-1] == "QUIZ"
                                      and entry["imagined_final"]["board"] == _planned_board(entry["steps"]))
-    assert (result.returncode == 0) == (summary["chosen"] is not None) == gif.is_file()
+    assert (result.returncode == 0) == (summary["chosen"] is not None)
+    assert gif.is_file() == bool(summary["plans"]) and summary["gif"] == (str(gif) if summary["plans"] else None)
+    if summary["plans"]:
+        shown = 2 if summary["chosen"] is not None else len(summary["plans"])  # imagined, executed | each plan
+        with Image.open(gif) as frames:
+            assert frames.n_frames == 5 and frames.size[0] == 128 * shown

@@ -64,12 +64,11 @@ def spell(task: str = typer.Argument(..., help='e.g. "Spell the word QUIZ" (or "
     finally:
         if world is not None:
             world.close()
-    if result.chosen is not None:
-        _write_gif(result, gif)
+    written = _write_gif(result, gif)
     if as_json:
-        typer.echo(json.dumps({**result.to_json(), "gif": str(gif) if result.chosen is not None else None}, indent=2))
+        typer.echo(json.dumps({**result.to_json(), "gif": str(gif) if written else None}, indent=2))
     else:
-        _print(result, gif)
+        _print(result, gif if written else None)
     if result.chosen is None:
         if not as_json:
             typer.echo(f"error: no plan's imagined final board is its own board spelling {word}: nothing executed",
@@ -98,9 +97,18 @@ def _start(word: str, seed: int | None, scene: str | None, image: Path | None, m
     return fresh_scene(word, seed)
 
 
-def _write_gif(result, gif: Path) -> None:
+def _write_gif(result, gif: Path) -> bool:
+    """The chosen plan imagined beside executed; none chosen, every plan's imagined keyframes side by side
+    (what the check rejected, to look at). False when no plan parsed: nothing to show."""
     from seepp.data.viz import side_by_side_gif, step_captions
 
+    if result.chosen is None:
+        if not result.candidates:
+            return False
+        side_by_side_gif([c.keyframes for c in result.candidates],
+                         [f"plan {i + 1}: {c.final.word}" for i, c in enumerate(result.candidates)], gif, 128,
+                         captions=[result.task] * len(result.candidates[0].keyframes))
+        return True
     chosen = result.candidates[result.chosen]
     videos, labels = [chosen.keyframes], ["imagined"]
     if result.outcome is not None and result.outcome.keyframes is not None:
@@ -108,9 +116,10 @@ def _write_gif(result, gif: Path) -> None:
         labels.append("executed")
     side_by_side_gif(videos, labels, gif, 128, captions=step_captions(result.task, [a.text for a in chosen.plan],
                                                                        len(chosen.keyframes)))
+    return True
 
 
-def _print(result, gif: Path) -> None:
+def _print(result, gif: Path | None) -> None:
     from seepp.core.grammar import board_word
 
     typer.echo(f"{result.task}: the OCR sees {', '.join(o.text for o in result.seen)}")
@@ -124,6 +133,8 @@ def _print(result, gif: Path) -> None:
     if result.unparsed or result.duplicates:
         typer.echo(f"\n({result.unparsed} sampled plans did not parse, {result.duplicates} repeated one above)")
     if result.chosen is None:
+        if gif is not None:
+            typer.echo(f"\nevery plan imagined, none accepted: {gif}")
         return
     typer.echo(f"\nchosen: plan {result.chosen + 1}")
     outcome = result.outcome
