@@ -39,7 +39,7 @@ class Block(nn.Module):
             k, v = torch.cat([past[0], k], 2), torch.cat([past[1], v], 2)
         weights = (q @ k.transpose(-1, -2)) * self.scale
         if new > 1:  # the prompt: each position sees itself and those before it (one new token sees all)
-            causal = torch.ones(new, k.shape[2], dtype=torch.bool).tril(k.shape[2] - new)
+            causal = torch.ones(new, k.shape[2], dtype=torch.bool, device=x.device).tril(k.shape[2] - new)
             weights = weights.masked_fill(~causal, float("-inf"))
         attended = (weights.softmax(-1) @ v).transpose(1, 2).reshape(-1, width)
         x = x + torch.addmm(self.c_proj_b, attended, self.c_proj_w).view(batch, new, width)
