@@ -107,7 +107,7 @@ def _write_gif(result, gif: Path) -> bool:
             return False
         side_by_side_gif([c.keyframes for c in result.candidates],
                          [f"plan {i + 1}: {c.final.word}" for i, c in enumerate(result.candidates)], gif, 128,
-                         captions=[result.task] * len(result.candidates[0].keyframes))
+                         captions=step_captions(result.task, None, len(result.candidates[0].keyframes)))
         return True
     chosen = result.candidates[result.chosen]
     videos, labels = [chosen.keyframes], ["imagined"]
