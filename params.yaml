@@ -40,6 +40,7 @@ ocr:  # trained on the random split's training frames whatever `split` says; sco
   hidden: 128
   epochs: 8  # over 23440 training frames
   batch_size: 64
+  locator_frames: 16  # of each step's frames, those the locator trains on (its losses level off within 3 epochs)
   learning_rate: 0.002
   blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
   noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
@@ -53,7 +54,7 @@ text_encoder:  # the frozen text encoder ECSM embeds instructions with
   model: seepp-glyph-clip  # an open_clip model (clip only)
   pretrained: null  # an open_clip tag (needs the model hub) or a checkpoint path; null: pretrain the glyph CLIP here
   glyph_clip:  # See-PP's own small CLIP, pretrained on rendered glyph/caption pairs
-    steps: 2500
+    steps: 1500  # the loss still falls at 2500, but the whole run must fit in the hour
     batch_size: 128
     learning_rate: 0.001
     pool_size: 16384  # glyphs kept rendered; batches are drawn from them

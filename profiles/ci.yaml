@@ -16,6 +16,7 @@ planner:
 ocr:
   epochs: 40
   batch_size: 32
+  locator_frames: 32  # all of them: 40 short epochs, the locator needs every frame
 text_encoder:
   glyph_clip:
     steps: 40

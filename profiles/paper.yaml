@@ -19,6 +19,7 @@ ocr:
   glyph_width: 32
   epochs: 20
   batch_size: 128
+  locator_frames: 128  # all of them: on a GPU the locator's half of the step costs little
 text_encoder:
   glyph_clip:
     steps: 20000

@@ -11,7 +11,7 @@ import torch
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import COLORS, LETTERS, parse_action
 from seepp.core.params import VideoParams
-from seepp.nn.letter_pixels import letter_mask, move_pixels
+from seepp.nn.letter_pixels import color_distance, dilate, letter_mask, move_pixels
 from seepp.evaluation.plan_scores import planned_boards
 from seepp.video.conditioning import Conditioner
 from seepp.video.copy_model import PROPOSALS, angle_of, crop, wrap
@@ -184,6 +184,20 @@ def test_resume_is_exact_for_the_copy_model(ci_video, tmp_path):
     a = torch.load(tmp_path / "whole" / "video.pt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "split" / "video.pt", weights_only=True)["state_dict"]
     assert all(torch.allclose(a[k].float(), b[k].float()) for k in a)
+
+
+def test_the_fast_mask_arithmetic_is_the_slow_one(ci_video):
+    """dilate is the 3x3 max pool (exactly, without gradients; the pool itself with them), and
+    color_distance the channel norm, on a real keyframe."""
+    frame = to_float(ci_video["data"].frames[:1, 0])
+    table = frame[:, :, :4, :4].flatten(2).mean(2)
+    distance = color_distance(frame, table)
+    assert torch.allclose(distance, (frame - table[:, :, None, None]).norm(dim=1, keepdim=True), atol=1e-6)
+    assert torch.allclose(color_distance(frame.flatten(2), frame.flatten(2).flip(2)).flatten(),
+                          (frame.flatten(2) - frame.flatten(2).flip(2)).norm(dim=1).flatten(), atol=1e-6)
+    mask = (distance > 0.15).float() * distance
+    assert mask.any() and torch.equal(dilate(mask), torch.nn.functional.max_pool2d(mask, 3, 1, 1))
+    assert dilate(mask.requires_grad_()).grad_fn.name().startswith("MaxPool2D")
 
 
 def test_a_crop_turned_by_a_letters_angle_shows_it_upright():

@@ -45,6 +45,34 @@ def test_each_crop_is_taken_from_its_own_image_in_image_major_order():
     assert not torch.equal(together[1], together[5])  # distinct crops, so the order is tested
 
 
+def test_the_locator_trains_on_its_share_of_the_batch_and_the_reader_on_all_of_it(ci_dataset):
+    """locator_frames: the locator's losses are those of the first frames alone, and the glyph
+    reader's gradients are the same as with every frame located (the two nets share nothing)."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.ocr.train import _targets, training_loss
+
+    train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    data = frame_set(read_frames(ci_dataset), train[:2])
+    images, targets = images_to_tensor(data.images), _targets(data)
+    torch.manual_seed(0)
+    net = ocr_model.OcrNet(8, 8, 16).eval()  # BatchNorm on running stats: a sub-batch changes nothing else
+
+    def loss_and_reader_grads(frames, n):
+        net.zero_grad()
+        parts = training_loss(net, images[:frames], {k: v[:frames] for k, v in targets.items()},
+                              torch.Generator().manual_seed(1), locator_frames=n)
+        parts["total"].backward()
+        return parts, [p.grad.clone() for p in net.glyphs.parameters()]
+
+    everything, reader_all = loss_and_reader_grads(len(images), None)
+    share, reader_share = loss_and_reader_grads(len(images), 3)
+    first_three, _ = loss_and_reader_grads(3, None)
+    assert all(torch.equal(a, b) for a, b in zip(reader_all, reader_share))
+    assert torch.allclose(share["where"], first_three["where"]) and torch.allclose(share["heat"], first_three["heat"])
+    assert not torch.allclose(share["where"], everything["where"])
+
+
 def test_training_lowers_the_loss(tiny_ocr):
     losses = tiny_ocr["summary"]["epoch_losses"]
     assert losses[-1] < 0.5 * losses[0]

@@ -292,8 +292,8 @@ def test_imagine_command(ci_dataset, ci_video, trained, tmp_path):
 
 def test_training_on_the_cpu_runs_deterministic_algorithms_and_restores_the_setting(ci_video, tmp_path, monkeypatch):
     seen = []
-    step = torch.optim.Adam.step
-    monkeypatch.setattr(torch.optim.Adam, "step", lambda self, *a, **k: (seen.append(
+    step = torch.optim.AdamW.step
+    monkeypatch.setattr(torch.optim.AdamW, "step", lambda self, *a, **k: (seen.append(
         torch.are_deterministic_algorithms_enabled()), step(self, *a, **k))[1])
     params = tiny(ci_video["params"], "ecsm_copy", epochs=2)
     train_video(params, ci_video["data"], conditioner_for("ecsm_copy", ci_video["train"]),

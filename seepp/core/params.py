@@ -188,6 +188,8 @@ class OcrParams(Section):
     hidden: int = option(128, "the glyph reader's hidden width")
     epochs: int = option(8, "passes over the training frames")
     batch_size: int = option(64, "frames per step")
+    locator_frames: int = option(16, "of each step's frames, those the locator trains on (its losses level off "
+                                     "within 3 epochs; the glyph reader's, on every frame's crops, keep falling)")
     learning_rate: float = option(0.002, "Adam's peak learning rate")
     blur_max: float = option(1.5, "training blurs half the frames with a Gaussian of sigma up to this (pixels)")
     noise_max: float = option(0.03, "and adds noise of std up to this (images in 0..1)")
@@ -200,7 +202,7 @@ class OcrParams(Section):
     def __post_init__(self):
         if not all(0 < s <= 5 for s in self.eval_blur_sigmas):
             _fail(f"ocr.eval_blur_sigmas must be pixels in (0, 5], got {list(self.eval_blur_sigmas)!r}")
-        for name in ("locator_width", "glyph_width", "hidden", "epochs", "batch_size"):
+        for name in ("locator_width", "glyph_width", "hidden", "epochs", "batch_size", "locator_frames"):
             if getattr(self, name) < 1:
                 _fail(f"ocr.{name} must be positive, got {getattr(self, name)}")
         if self.learning_rate <= 0:
@@ -216,7 +218,7 @@ class OcrParams(Section):
 class GlyphClipParams(Section):
     PATH = "text_encoder.glyph_clip"
     seed: int = top_level(0, "the pipeline's seed")
-    steps: int = option(2500, "contrastive training steps")
+    steps: int = option(1500, "contrastive training steps")
     batch_size: int = option(128, "glyph/caption pairs per step")
     learning_rate: float = option(0.001, "AdamW's peak learning rate")
     pool_size: int = option(16384, "glyphs kept rendered; each step draws its batch from them")

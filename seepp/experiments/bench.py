@@ -99,7 +99,7 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
     from seepp.core.registry import MODELS
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
-    from seepp.nn.training import device
+    from seepp.nn.training import adamw, device
     from seepp.text.encoders import read_spec
     from seepp.video.conditioning import Conditioner
     from seepp.video.data import read_sequences, to_float
@@ -121,7 +121,7 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
             continue
         video = VideoParams.from_params({**params, "model": kind})
         model = build_model(model_config(video, conditioner)).to(where).train()
-        optimizer = torch.optim.Adam(model.parameters(), lr=video.learning_rate)
+        optimizer = adamw(model.parameters(), video.learning_rate, betas=(video.beta1, 0.999))
         videos = torch.arange(len(data))
         frames = to_float(data.frames[videos]).to(where)
         extra = {}

@@ -28,6 +28,26 @@ def disc(points: torch.Tensor, size: int, radius: float) -> torch.Tensor:
     return torch.sigmoid((radius - distance) / 0.5)[:, None]
 
 
+def color_distance(pixels: torch.Tensor, color: torch.Tensor) -> torch.Tensor:
+    """pixels [N, 3, ...], color [N, 3, ...] or [N, 3] -> [N, 1, ...]: each pixel's RGB distance from
+    `color`. (Tensor.norm over the channel dimension ran 16 times slower on the CPU: a seventh of
+    ecsm_copy's training step.) No gradient at distance 0: the frames carry none."""
+    if color.dim() == 2:
+        color = color.view(*color.shape, *(1,) * (pixels.dim() - 2))
+    return (pixels - color).square().sum(1, keepdim=True).sqrt()
+
+
+def dilate(mask: torch.Tensor) -> torch.Tensor:
+    """F.max_pool2d(mask, 3, 1, 1) of a mask >= 0 [N, 1, H, W]. Without gradients as four maxima of
+    shifted copies, which ran 6 times faster on the CPU than the pool's kernel on these 1-channel
+    maps (most of the OCR's copy augmentation); with them the pool, whose backward is the cheaper."""
+    if mask.requires_grad:
+        return F.max_pool2d(mask, 3, 1, 1)
+    padded = F.pad(mask, (1, 1, 1, 1))  # zeros: below no value of the mask
+    rows = torch.maximum(torch.maximum(padded[..., :-2, :], padded[..., 1:-1, :]), padded[..., 2:, :])
+    return torch.maximum(torch.maximum(rows[..., :-2], rows[..., 1:-1]), rows[..., 2:])
+
+
 def letter_mask(frame: torch.Tensor, source: torch.Tensor,
                 correction: Callable[[torch.Tensor], torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """frame [N, 3, H, W], source [N, 2] (row, col): the mask [N, 1, H, W] of the letter lying
@@ -37,12 +57,12 @@ def letter_mask(frame: torch.Tensor, source: torch.Tensor,
     window = disc(source, size, DISC)
     ring = (disc(source, size, DISC + 3) - window) > 0.5
     table = torch.where(ring, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
-    unlike = (frame - table[:, :, None, None]).norm(dim=1, keepdim=True)
+    unlike = color_distance(frame, table)
     test = (unlike - INK_DISTANCE) / INK_SOFTNESS
     ink = torch.sigmoid(test if correction is None else test + correction(window)) * window
     held = ink * disc(source, size, SEED)
     for _ in range(GROW):
-        held = torch.minimum(F.max_pool2d(held, 3, 1, 1), ink)
+        held = torch.minimum(dilate(held), ink)
     return held, table
 
 

@@ -25,13 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 
 from seepp.core.grammar import N_SLOTS
 from seepp.core.params import OcrParams
 from seepp.data.frames import MODEL_SIZE
 from seepp.data.keyframes import FrameSet
-from seepp.nn.letter_pixels import DISC, disc, letter_mask, move_pixels
+from seepp.nn.letter_pixels import DISC, dilate, disc, letter_mask, move_pixels
 from seepp.ocr.augment import gaussian_blur
 from seepp.sim.camera import board_angle, object_angles, object_pixels
 
@@ -81,7 +80,7 @@ def copy_letter(frame: torch.Tensor, first: torch.Tensor, source: torch.Tensor, 
     bolder than the renderer: the letter's color bleeds onto the dark board)."""
     held, _ = letter_mask(first, source)
     if halo is not None:
-        held = torch.where(halo[:, None, None, None] > 0, F.max_pool2d(held, 3, 1, 1) * disc(source, MODEL_SIZE, DISC),
+        held = torch.where(halo[:, None, None, None] > 0, dilate(held) * disc(source, MODEL_SIZE, DISC),
                            held)
     clear = disc(target, MODEL_SIZE, CLEAR)
     emptied = frame * (1 - clear) + first * clear

@@ -56,15 +56,19 @@ def where_targets(slot_centres: torch.Tensor, sigma_cells: float = 0.5) -> torch
 
 
 def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str, torch.Tensor],
-                  generator: torch.Generator, jitter_px: float = 1.5) -> dict[str, torch.Tensor]:
-    """The locator learns where the slots and the letters are; the glyph reader reads crops
+                  generator: torch.Generator, jitter_px: float = 1.5,
+                  locator_frames: int | None = None) -> dict[str, torch.Tensor]:
+    """The locator learns where the slots and the letters are, on the first `locator_frames`
+    images (all: None; the two nets share nothing, so this leaves the reader's training as it
+    is); the glyph reader reads crops
     at the true places, jittered by up to jitter_px (about how far off the locator is),
     slot crops turned by up to 0.1 rad (the board's own yaw range) and the crops of letters
     off the board by any angle (they lie at any angle anyway: this multiplies the views)."""
-    slot_maps, heat = net.locator(images)
-    parts = {"where": -(targets["where"] * slot_maps.clamp_min(1e-8).log()).sum((2, 3)).mean()}
-    keyframes = targets["heat_valid"]
-    parts["heat"] = (F.binary_cross_entropy_with_logits(heat[keyframes], targets["heat"][keyframes],
+    located = slice(locator_frames)
+    slot_maps, heat = net.locator(images[located])
+    parts = {"where": -(targets["where"][located] * slot_maps.clamp_min(1e-8).log()).sum((2, 3)).mean()}
+    keyframes = targets["heat_valid"][located]
+    parts["heat"] = (F.binary_cross_entropy_with_logits(heat[keyframes], targets["heat"][located][keyframes],
                                                         pos_weight=torch.tensor(10.0, device=heat.device))
                      if keyframes.any() else heat.sum() * 0)
     valid = targets["glyph_valid"].flatten()
@@ -92,7 +96,7 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
     targets = _targets(data)
     device = training.device()
     net = ocr_model.OcrNet(params.locator_width, params.glyph_width, params.hidden).to(device)
-    optimizer = torch.optim.AdamW(net.parameters(), lr=params.learning_rate, weight_decay=1e-4)
+    optimizer = training.adamw(net.parameters(), params.learning_rate, weight_decay=1e-4)
     steps_per_epoch = math.ceil(len(data) / params.batch_size)
     total = params.epochs * steps_per_epoch
     schedule = training.warmup_cosine(optimizer, total)
@@ -108,7 +112,7 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
                     images[batch], batch, images, copies, targets["centres"][batch, :N_SLOTS], generator, params)
                 inputs = augment(inputs, generator, params.blur_max, params.noise_max)
                 parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
-                                      generator)
+                                      generator, locator_frames=params.locator_frames)
                 optimizer.zero_grad()
                 parts["total"].backward()
                 optimizer.step()

@@ -166,7 +166,7 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
     model = open_clip.create_model(GLYPH_CLIP, pretrained=None, output_dict=True).to(device)
     tokenizer = open_clip.get_tokenizer(GLYPH_CLIP)
     size = GLYPH_CLIP_CONFIG["vision_cfg"]["image_size"]
-    optimizer = torch.optim.AdamW(model.parameters(), lr=params.learning_rate, weight_decay=0.1)
+    optimizer = training.adamw(model.parameters(), params.learning_rate, weight_decay=0.1)
     schedule = training.warmup_cosine(optimizer, params.steps)
     contrastive = ClipLoss()
     colors = tuple(ALL_COLORS)

@@ -53,7 +53,7 @@ from torch.nn import functional as F
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import CROP, crops_at  # the glyph reader's view (a board letter is about 9 px tall)
-from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, disc, letter_mask, move_pixels
+from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, color_distance, disc, letter_mask, move_pixels
 from seepp.nn.training import channels_last
 from seepp.video.concepts import ConceptSlots
 from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
@@ -173,7 +173,7 @@ def foreign_ink(frame: torch.Tensor, source: torch.Tensor, table: torch.Tensor) 
     Not the plane the two colors span: yellow lies on blue's and the table's. No sure ink at the
     middle: nothing against."""
     n, _, height, width = frame.shape
-    unlike = (frame - table[:, :, None, None]).norm(dim=1, keepdim=True)
+    unlike = color_distance(frame, table)
     sure = (disc(source, width, SEED) > 0.5) & (unlike > SURE_INK)
     ink = torch.where(sure, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
     colors = torch.stack([ink, table], 2)  # [N, 3, 2]
@@ -187,7 +187,7 @@ def foreign_ink(frame: torch.Tensor, source: torch.Tensor, table: torch.Tensor) 
 
     nearest = torch.where((weights >= 0).all(1, keepdim=True), colors @ weights,
                           torch.where(weights[:, :1] < 0, along(table), along(ink)))
-    off = (pixels - nearest).norm(dim=1).view(n, 1, height, width)
+    off = color_distance(pixels, nearest).view(n, 1, height, width)
     return torch.nan_to_num((off - FOREIGN_INK).clamp(min=0) / FOREIGN_SOFTNESS, nan=0.0)
 
 

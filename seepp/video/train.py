@@ -229,7 +229,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         config = model_config(params, conditioner)
         model = build_model(config).to(device)
         supervise = CopySupervision(params, data, conditioner) if params.model == "ecsm_copy" else None
-        optimizer = torch.optim.Adam(model.parameters(), lr=params.learning_rate, betas=(params.beta1, 0.999))
+        optimizer = training.adamw(model.parameters(), params.learning_rate, betas=(params.beta1, 0.999))
         noise = torch.Generator(device=device).manual_seed(params.seed * 1000 + rank)
         resume = Path(resume_dir) / run_key(params, conditioner, data, held_out) / RESUME_FILE
         held_errors = HeldOutErrors(params, held_out, conditioner, device) if held_out is not None and rank == 0 else None
