@@ -40,7 +40,7 @@ planner:
   n_layer: 3
   n_embd: 96
   n_head: 4
-  epochs: 16  # 11728 steps of 32 over 4688 scenes x 5 colorings (8 left repeated-letter words at 24 % valid)
+  epochs: 6  # 4398 steps of 32 over 4688 scenes x 5 colorings (16 epochs: 2.7x the time for 0.7 points of free task success)
   batch_size: 32
   learning_rate: 0.003
 
@@ -50,6 +50,7 @@ ocr:  # trained on the random split's training frames whatever `split` says; sco
   hidden: 128
   epochs: 8  # over 23440 training frames
   batch_size: 64
+  locator_frames: 16  # of each step's frames, those the locator trains on (its losses level off within 3 epochs)
   learning_rate: 0.002
   blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
   noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
@@ -66,7 +67,7 @@ text_encoder:  # the frozen text encoder ECSM embeds instructions with
   model: seepp-glyph-clip  # an open_clip model (clip only)
   pretrained:       # an open_clip tag (needs the model hub) or a checkpoint path; null: pretrain the glyph CLIP here
   glyph_clip:  # See-PP's own small CLIP, pretrained on rendered glyph/caption pairs
-    steps: 2500
+    steps: 1500  # the loss still falls at 2500, but the whole run must fit in the hour
     batch_size: 128
     learning_rate: 0.001
     pool_size: 16384  # glyphs kept rendered; batches are drawn from them
@@ -98,7 +99,7 @@ video:  # the video model (SVG-LP's backbone; the paper profile has SVG-LP's pub
     locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixel loss
 
 evaluate:  # the video model on its split's test videos
-  samples: 4  # z samples per test video (image metrics: mean over them and best of them)
+  samples: 2  # z samples per test video (image metrics: mean over them and best of them; 4 moved them by 0.01 at 1.3x the time)
   showcase: 3  # test videos of each split that every run imagines, for the report's figures and gallery
 
 spell:  # see, plan, predict, act on the split's test scenes
