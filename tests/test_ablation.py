@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from seepp.core.errors import SeeppError
-from seepp.experiments.ablation import combinations, save_run
+from seepp.experiments.ablation import combinations, run_queue, save_run
 from seepp.report.runs import experiment_refs
 
 from .conftest import REPO
@@ -59,6 +59,22 @@ def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):
     with pytest.raises(SeeppError, match="never evaluated"):
         save_run(tmp_path, git("rev-parse", "HEAD"), out)
     assert (out / "metrics" / "video.json").is_file()  # the saved run is kept
+
+
+def test_queueing_refuses_untracked_files_the_experiments_would_run_without(tmp_path, git):
+    (tmp_path / ".gitignore").write_text("models/\n")
+    (tmp_path / "params.yaml").write_text("model: csm\n")
+    git("add", ".")
+    git("commit", "-qm", "the baseline")
+    (tmp_path / "models").mkdir()
+    (tmp_path / "models" / "weights.pt").write_bytes(b"ignored: DVC's to carry")
+    (tmp_path / "params.yaml").write_text("model: ecsm\n")  # a tracked change: the queue carries it
+    (tmp_path / "metrics").mkdir()
+    (tmp_path / "metrics" / "video.about.json").write_text("{}")  # a saved run's half the queue would drop
+    echoed = []
+    with pytest.raises(SeeppError, match=r"1 untracked file\(s\) .*\(metrics/video.about.json\): commit or remove"):
+        run_queue(tmp_path, [("csm-random", ["-S", "model=csm"])], [], 1, echoed.append)
+    assert echoed == []  # nothing queued
 
 
 def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):

@@ -70,8 +70,21 @@ def save_run(root: Path, ref: str, out: Path) -> None:
     partial.replace(out)
 
 
+def untracked_files(root: Path) -> list[str]:
+    """Files git neither tracks nor ignores. A queued experiment is the baseline commit plus the
+    changes to tracked files, so it runs without these: a run saved by `--no-run` but not committed
+    reached one with its video.json changed and its new video.about.json missing, and the
+    experiment's report stage failed on it after 27 minutes of training."""
+    listed = git(root, "ls-files", "--others", "--exclude-standard", "-z").stdout.decode()
+    return [path for path in listed.split("\0") if path]
+
+
 def run_queue(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: list[str], jobs: int, echo) -> None:
     """Queue the experiments (replacing earlier ones of the same names) and run the queue."""
+    left_out = untracked_files(root)
+    if left_out:
+        raise SeeppError(f"{len(left_out)} untracked file(s) the queued experiments would run without "
+                         f"({', '.join(left_out[:3])}{', ...' if len(left_out) > 3 else ''}): commit or remove them first")
     stale = [name for name, _ in runs if name in experiment_refs(root)]
     if stale:  # a name is an experiment's identity: the new run replaces the old
         subprocess.run(["dvc", "exp", "remove", *stale], cwd=root, check=True, env=dvc_environment())
