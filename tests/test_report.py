@@ -167,6 +167,20 @@ def test_experiments_are_read_from_their_git_refs(tmp_path, git):
     assert runs[1].json("metrics/video.json") == NOPLAN and runs[1].folder is None
 
 
+def test_a_run_whose_metrics_name_no_model_is_left_out_with_a_line(tmp_path, capsys):
+    """Its video.json holds the numbers, its video.about.json (model, split, mode) never arrived:
+    the report leaves that run out and says so, instead of failing every other run's report."""
+    (tmp_path / "metrics").mkdir()
+    (tmp_path / "metrics" / "video.json").write_text(json.dumps(VIDEO))
+    half = tmp_path / "reports" / "runs" / "ecsm_noplan-unseen" / "metrics"
+    half.mkdir(parents=True)
+    (half / "video.json").write_text(json.dumps({k: v for k, v in NOPLAN.items() if k not in ("model", "split", "mode")}))
+    assert [r.name for r in gather_runs(tmp_path, comparable_only=False)] == ["workspace"]
+    assert capsys.readouterr().err.splitlines() == [
+        "report: left out run ecsm_noplan-unseen (saved): metrics/video.json names no model "
+        "(no metrics/video.about.json beside it)"]
+
+
 def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
     import matplotlib.axes
     from PIL import Image

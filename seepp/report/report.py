@@ -11,6 +11,7 @@ import html
 import json
 import os
 import shutil
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -394,6 +395,10 @@ def gather_runs(root, comparable_only: bool = True) -> list[Run]:
     for name, source, read, folder in candidates:
         metrics = _read_json(read, VIDEO_METRICS)
         if not metrics:  # no evaluate stage run: no metrics
+            continue
+        if "model" not in metrics:  # its sidecar is missing (a half-copied run): one run left out, not the report
+            print(f"report: left out run {name} ({source}): {VIDEO_METRICS} names no model "
+                  f"(no {about_path(VIDEO_METRICS).as_posix()} beside it)", file=sys.stderr)
             continue
         if not comparable_only or (_shared_params(read("params.yaml"), metrics.get("model"))
                                     == _shared_params(workspace, metrics.get("model"))):
