@@ -71,10 +71,8 @@ def save_run(root: Path, ref: str, out: Path) -> None:
 
 
 def untracked_files(root: Path) -> list[str]:
-    """Files git neither tracks nor ignores. A queued experiment is the baseline commit plus the
-    changes to tracked files, so it runs without these: a run saved by `--no-run` but not committed
-    reached one with its video.json changed and its new video.about.json missing, and the
-    experiment's report stage failed on it after 27 minutes of training."""
+    """Files git neither tracks nor ignores: a queued experiment is the baseline commit plus the
+    changes to tracked files, so it would run without these (a saved, uncommitted run arrives half)."""
     listed = git(root, "ls-files", "--others", "--exclude-standard", "-z").stdout.decode()
     return [path for path in listed.split("\0") if path]
 
