@@ -3,9 +3,27 @@ stages:
     cmd: python -m stages.render
     deps:
       - stages/render.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/policy.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/render.py
+      - seepp/data/schemas.py
+      - seepp/data/words.py
+      - seepp/sim/__init__.py
+      - seepp/sim/episode.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/sim/world.py
     params:
       - seed
       - data
@@ -16,8 +34,16 @@ stages:
     cmd: python -m stages.manifest
     deps:
       - stages/manifest.py
-      - seepp/core
-      - seepp/data
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/registry.py
+      - seepp/data/__init__.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
       - data/raw
     params:
       - seed
@@ -33,10 +59,29 @@ stages:
     cmd: python -m stages.planner_train
     deps:
       - stages/planner_train.py
-      - seepp/core
-      - seepp/data
-      - seepp/nn
-      - seepp/planner
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/policy.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/data/__init__.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/nn/__init__.py
+      - seepp/nn/training.py
+      - seepp/planner/__init__.py
+      - seepp/planner/corpus.py
+      - seepp/planner/decoding.py
+      - seepp/planner/gpt2.py
+      - seepp/planner/letters.py
+      - seepp/planner/train.py
       - data/manifests/videos.parquet  # words, scenes and plans: no frame, so a re-render leaves it alone
     params:
       - seed
@@ -53,12 +98,37 @@ stages:
     cmd: python -m stages.planner_eval
     deps:
       - stages/planner_eval.py
-      - seepp/core
-      - seepp/data
-      - seepp/nn
-      - seepp/planner
-      - seepp/sim
-      - seepp/evaluation
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/plans.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/data/__init__.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/evaluation/__init__.py
+      - seepp/evaluation/planner.py
+      - seepp/nn/__init__.py
+      - seepp/nn/training.py
+      - seepp/planner/__init__.py
+      - seepp/planner/decoding.py
+      - seepp/planner/gpt2.py
+      - seepp/planner/letters.py
+      - seepp/sim/__init__.py
+      - seepp/sim/episode.py
+      - seepp/sim/execute.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/sim/world.py
       - data/manifests/videos.parquet
       - models/planner
     params:
@@ -75,11 +145,37 @@ stages:
     cmd: python -m stages.ocr
     deps:
       - stages/ocr.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/ocr
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/ocr/__init__.py
+      - seepp/ocr/augment.py
+      - seepp/ocr/evaluate.py
+      - seepp/ocr/model.py
+      - seepp/ocr/paste.py
+      - seepp/ocr/train.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
       - data/manifests
     params:
       - seed
@@ -97,11 +193,32 @@ stages:
     cmd: python -m stages.text_encoder
     deps:
       - stages/text_encoder.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/text
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/training.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/geometry.py
+      - seepp/text/__init__.py
+      - seepp/text/encoders.py
+      - seepp/text/glyph_clip.py
       - data/manifests
     params:
       - seed
@@ -118,12 +235,46 @@ stages:
     cmd: python -m stages.train
     deps:
       - stages/train.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/text
-      - seepp/video
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/data/viz.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/geometry.py
+      - seepp/text/__init__.py
+      - seepp/text/encoders.py
+      - seepp/text/glyph_clip.py
+      - seepp/video/__init__.py
+      - seepp/video/backbone.py
+      - seepp/video/concepts.py
+      - seepp/video/conditioning.py
+      - seepp/video/copy_model.py
+      - seepp/video/data.py
+      - seepp/video/glyph_prior.py
+      - seepp/video/imagine.py
+      - seepp/video/lstm.py
+      - seepp/video/model.py
+      - seepp/video/scene_state.py
+      - seepp/video/train.py
       - data/manifests
       - models/text_encoder
     params:
@@ -145,15 +296,60 @@ stages:
     cmd: python -m stages.evaluate
     deps:
       - stages/evaluate.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/planner
-      - seepp/ocr
-      - seepp/text
-      - seepp/video
-      - seepp/evaluation
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/data/viz.py
+      - seepp/evaluation/__init__.py
+      - seepp/evaluation/image_metrics.py
+      - seepp/evaluation/plan_scores.py
+      - seepp/evaluation/records.py
+      - seepp/evaluation/showcase.py
+      - seepp/evaluation/video.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/ocr/__init__.py
+      - seepp/ocr/model.py
+      - seepp/planner/__init__.py
+      - seepp/planner/decoding.py
+      - seepp/planner/gpt2.py
+      - seepp/planner/letters.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/text/__init__.py
+      - seepp/text/encoders.py
+      - seepp/text/glyph_clip.py
+      - seepp/video/__init__.py
+      - seepp/video/backbone.py
+      - seepp/video/concepts.py
+      - seepp/video/conditioning.py
+      - seepp/video/copy_model.py
+      - seepp/video/data.py
+      - seepp/video/glyph_prior.py
+      - seepp/video/imagine.py
+      - seepp/video/lstm.py
+      - seepp/video/model.py
+      - seepp/video/scene_state.py
       - data/manifests
       - models/video
       - models/ocr
@@ -179,16 +375,60 @@ stages:
     cmd: python -m stages.spell
     deps:
       - stages/spell.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/planner
-      - seepp/ocr
-      - seepp/text
-      - seepp/video
-      - seepp/evaluation
-      - seepp/agent
+      - seepp/agent/__init__.py
+      - seepp/agent/evaluate.py
+      - seepp/agent/spell.py
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/plans.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/ocr/__init__.py
+      - seepp/ocr/model.py
+      - seepp/planner/__init__.py
+      - seepp/planner/decoding.py
+      - seepp/planner/gpt2.py
+      - seepp/planner/letters.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/episode.py
+      - seepp/sim/execute.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/sim/world.py
+      - seepp/text/__init__.py
+      - seepp/text/encoders.py
+      - seepp/text/glyph_clip.py
+      - seepp/video/__init__.py
+      - seepp/video/backbone.py
+      - seepp/video/concepts.py
+      - seepp/video/conditioning.py
+      - seepp/video/copy_model.py
+      - seepp/video/data.py
+      - seepp/video/glyph_prior.py
+      - seepp/video/imagine.py
+      - seepp/video/lstm.py
+      - seepp/video/model.py
+      - seepp/video/scene_state.py
       - data/manifests
       - models/video
       - models/ocr
@@ -211,14 +451,23 @@ stages:
     always_changed: true
     deps:
       - stages/report.py
-      - seepp/core
-      - seepp/sim
-      - seepp/data
-      - seepp/nn
-      - seepp/text
-      - seepp/video
-      - seepp/evaluation
-      - seepp/report
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/registry.py
+      - seepp/data/__init__.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/splits.py
+      - seepp/data/viz.py
+      - seepp/evaluation/__init__.py
+      - seepp/evaluation/records.py
+      - seepp/report/__init__.py
+      - seepp/report/report.py
+      - seepp/report/runs.py
       - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json

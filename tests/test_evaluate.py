@@ -266,7 +266,8 @@ def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeyp
 
 
 def test_the_showcase_keeps_the_truth_and_both_imaginings(tiny_csm, tiny_ocr, tmp_path):
-    from seepp.evaluation.showcase import showcase_videos, split_rows, write_showcase
+    from seepp.evaluation.records import split_rows
+    from seepp.evaluation.showcase import showcase_videos, write_showcase
     from seepp.video.imagine import imagine
 
     videos = tiny_csm["train"] + tiny_csm["test"]

@@ -2,13 +2,14 @@
 below it, the base free of torch and pybullet, and every DVC stage's deps covering the code
 its script imports (so what a change re-runs can be read off dvc.yaml, and never drifts)."""
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
+
+from seepp.experiments.deps import imported_names, mismatches, package_files
 
 ROOT = Path(__file__).resolve().parents[1]
 # Bottom to top; a folder may import its own modules and those of lower layers. Folders that
@@ -18,42 +19,8 @@ LAYERS = (("core",), ("sim",), ("data",), ("nn",), ("planner", "ocr", "text"), (
 RANK = {folder: rank for rank, layer in enumerate(LAYERS) for folder in layer}
 
 
-def module_file(name: str) -> Path | None:
-    path = ROOT.joinpath(*name.split("."))
-    if (path / "__init__.py").is_file():
-        return path / "__init__.py"
-    return path.with_suffix(".py") if path.with_suffix(".py").is_file() else None
-
-
-def imported_names(path: Path) -> set[str]:
-    """Every module `path` imports, at the top or inside a function (a lazy import still runs)."""
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names |= {alias.name for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names |= {node.module} | {f"{node.module}.{alias.name}" for alias in node.names}
-    return names
-
-
-def seepp_files(path: Path) -> set[Path]:
-    """The files of seepp that `path` imports directly (with the packages' __init__ on the way)."""
-    files = set()
-    for name in imported_names(path):
-        parts = name.split(".")
-        if parts[0] == "seepp":
-            files |= {f for i in range(1, len(parts) + 1) if (f := module_file(".".join(parts[:i])))}
-    return files
-
-
-def closure(script: Path) -> set[Path]:
-    seen, todo = set(), [script]
-    while todo:
-        path = todo.pop()
-        if path not in seen:
-            seen.add(path)
-            todo += seepp_files(path)
-    return seen
+def imports_of(path: Path) -> set[Path]:
+    return package_files(ROOT, path)
 
 
 def layer_of(path: Path) -> str | None:
@@ -71,7 +38,7 @@ def test_no_layer_imports_one_above_it_or_beside_it():
     wrong = []
     for path in sorted((ROOT / "seepp").rglob("*.py")):
         own = layer_of(path)
-        for target in seepp_files(path):
+        for target in imports_of(path):
             other = layer_of(target)
             if own and other and other != own and RANK[other] >= RANK[own]:
                 wrong.append(f"{path.relative_to(ROOT)} imports {target.relative_to(ROOT)}")
@@ -93,20 +60,44 @@ def test_only_sim_imports_pybullet_and_the_base_has_no_torch():
     assert result.stdout.strip() == "[]"
 
 
-def test_each_stage_depends_on_every_file_its_script_imports():
+def test_each_stage_depends_on_exactly_the_files_its_script_imports():
+    """File by file, so a docstring fix re-runs only the stages that import the file (`seepp deps --write`)."""
+    wrong = mismatches(ROOT)
+    assert not wrong, "\n".join(f"{stage}: missing {missing}, needless {extra}" for stage, (missing, extra)
+                                 in wrong.items()) + "\n(`seepp deps --write` rewrites dvc.yaml's code deps)"
+
+
+def test_the_deps_check_sees_a_lazy_import_and_a_needless_dep(tmp_path):
+    """The check itself can fail: an import inside a function is a dependency, a dep nobody imports is not."""
+    (tmp_path / "stages").mkdir()
+    for layer in ("core", "sim"):
+        (tmp_path / "seepp" / layer).mkdir(parents=True)
+        (tmp_path / "seepp" / layer / "__init__.py").write_text("")
+    (tmp_path / "seepp" / "__init__.py").write_text("")
+    (tmp_path / "seepp" / "core" / "a.py").write_text("def f():\n    from seepp.sim import b\n")
+    (tmp_path / "seepp" / "sim" / "b.py").write_text("X = 1\n")
+    (tmp_path / "seepp" / "sim" / "c.py").write_text("Y = 2\n")
+    (tmp_path / "stages" / "s.py").write_text("from seepp.core.a import f\n")
+    (tmp_path / "dvc.yaml").write_text("stages:\n  s:\n    cmd: python -m stages.s\n    deps:\n"
+                                       "      - stages/s.py\n      - seepp/core/a.py\n      - seepp/sim/c.py\n"
+                                       "      - data/x\n    outs:\n      - out\n")
+    missing, extra = mismatches(tmp_path)["s"]
+    assert set(missing) == {"seepp/core/__init__.py", "seepp/sim/__init__.py", "seepp/sim/b.py"}
+    assert extra == ["seepp/sim/c.py"]
+    from seepp.experiments.deps import write_deps
+    assert write_deps(tmp_path) == ["s"] and not mismatches(tmp_path)
+    assert "      - data/x" in (tmp_path / "dvc.yaml").read_text()  # the data deps stay
+
+
+def test_report_loads_no_torch_and_training_targets_no_pybullet():
+    """The report stage reads metrics and PNGs; the OCR's and video models' targets only project points."""
+    probe = ("import sys; import seepp.report.report, seepp.data.keyframes, seepp.sim.camera; "
+             "print(sorted(m for m in ('torch', 'pybullet') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
-    for name, stage in stages.items():
-        module = stage["cmd"].removeprefix("python -m ").replace(".", "/") + ".py"
-        deps = [ROOT / d for d in stage["deps"]]
-        assert ROOT / module in deps, f"{name}: its script {module} is not a dep"
-        for path in closure(ROOT / module):
-            if path == ROOT / "seepp" / "__init__.py":  # the version string only
-                continue
-            assert any(path == d or d in path.parents for d in deps), \
-                f"stage {name} imports {path.relative_to(ROOT)} but dvc.yaml's deps leave it out"
-        for dep in deps:  # a layer named as a dep is one the script really uses
-            if dep.parent == ROOT / "seepp":
-                assert any(dep in p.parents for p in closure(ROOT / module)), f"{name}: needless dep {dep.name}"
+    for name in ("ocr", "text_encoder", "train", "evaluate"):
+        assert "seepp/sim/world.py" not in stages[name]["deps"], name
 
 
 def test_the_planner_trains_without_the_simulator():
@@ -114,7 +105,7 @@ def test_the_planner_trains_without_the_simulator():
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     assert not any(d.startswith("seepp/sim") for d in stages["planner_train"]["deps"])
     assert "data/manifests/videos.parquet" in stages["planner_train"]["deps"]  # not the frames
-    assert "seepp/sim" in stages["planner_eval"]["deps"]
+    assert "seepp/sim/world.py" in stages["planner_eval"]["deps"]
 
 
 def test_the_readme_layout_table_says_what_each_layer_re_runs():
@@ -125,7 +116,8 @@ def test_the_readme_layout_table_says_what_each_layer_re_runs():
     for row in rows:
         layer = row[0].strip("|` /")
         named = {part.strip("` |") for part in row[-1].split(",")} - {"nothing (no stage imports it)"}
-        assert named == {name for name, stage in stages.items() if f"seepp/{layer}" in stage["deps"]}, layer
+        assert named == {name for name, stage in stages.items()
+                         if any(d.startswith(f"seepp/{layer}/") for d in stage["deps"])}, layer
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ import pytest
 
 from seepp.core.grammar import COLORS, Action, Obj, task_text
 from seepp.core.policy import plan_actions, sample_order
-from seepp.evaluation.planner import correct_actions, ground, is_valid
+from seepp.core.plans import correct_actions, ground, is_valid
 from seepp.sim.scene import sample_scene
 from tests.conftest import REPO
 

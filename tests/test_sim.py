@@ -11,9 +11,12 @@ from seepp.core.params import DataParams, RenderParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.data import render as render_module
 from seepp.data.render import VideoJob, render_video
+from seepp.sim import geometry
+from seepp.sim.camera import projection_matrix, view_matrix
 from seepp.sim.episode import EpisodeFailed, board_state, run_episode
+from seepp.sim.geometry import Pose2D
 from seepp.sim.scene import Placement, Scene, board_footprint, footprint, sample_scene
-from seepp.sim.world import Pose2D, World
+from seepp.sim.world import World
 
 UNSEEN = frozenset("FJQX")
 
@@ -23,6 +26,17 @@ def episode_for(world, word, seed, frames_per_action=3):
     scene = sample_scene(word, COLORS, UNSEEN, rng)
     actions = plan_actions(scene.word_objects, sample_order(rng))
     return scene, actions, run_episode(world, scene, actions, frames_per_action)
+
+
+def test_the_cameras_matrices_are_the_renderers_to_the_bit(world):
+    """The training targets project with numpy (no pybullet loaded); the frames are rendered with
+    pybullet's matrices: the two must agree exactly, or a target would sit off what the frame shows."""
+    view = world.client.computeViewMatrix(geometry.CAMERA_EYE, geometry.CAMERA_TARGET, geometry.CAMERA_UP)
+    projection = world.client.computeProjectionMatrixFOV(geometry.CAMERA_FOV, 1.0, geometry.CAMERA_NEAR,
+                                                         geometry.CAMERA_FAR)
+    assert np.array_equal(view_matrix(), np.array(view).reshape(4, 4).T)
+    assert np.array_equal(projection_matrix(), np.array(projection).reshape(4, 4).T)
+    assert (world.view, world.projection) == (view, projection)  # what World renders with
 
 
 def test_scene_objects_are_distinct_and_do_not_overlap():

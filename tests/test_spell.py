@@ -9,7 +9,7 @@ import pytest
 
 from seepp.agent.spell import act_in, spell, symbolic_check
 from seepp.core.grammar import COLORS, N_SLOTS, GrammarError, Obj, apply_action, board_word, execute_plan, parse_action
-from seepp.evaluation.planner import Execution
+from seepp.sim.execute import Execution
 from seepp.core.policy import plan_actions, sample_order, valid_orders
 from seepp.ocr.model import Reading as OcrReading
 from seepp.sim.episode import run_episode
@@ -169,7 +169,7 @@ def _stage_inputs(ci_dataset, reader):
     showing their own objects, and per word the plans: wrong slots, an absent color, right, right in another order."""
     from seepp.data.manifest import read_frames, read_videos, video_objects
     from seepp.data.splits import train_test
-    from seepp.evaluation.planner import scene_from_video
+    from seepp.sim.execute import scene_from_video
     from seepp.video.data import read_sequences
 
     _, test = train_test(read_videos(ci_dataset).to_pylist(), "random")

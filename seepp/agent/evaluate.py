@@ -13,9 +13,10 @@ from seepp.agent.spell import Candidate, best_accepted, distinct_plans, imagined
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import Action, board_word
 from seepp.core.numbers import percent
+from seepp.core.plans import ground, is_valid
 from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
-from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid, scene_from_video
+from seepp.sim.execute import Execution, execute_in_simulator, scene_from_video
 
 HOW = {
     "free_plan": "the greedy free plan executed as written (K = 1, no check)",

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from seepp.core.grammar import N_KEYFRAMES, Action, GrammarError, Obj, board_word, execute_plan, task_text
-from seepp.evaluation.planner import Execution, execute_in_simulator, ground, is_valid
+from seepp.core.plans import ground, is_valid
+from seepp.sim.execute import Execution, execute_in_simulator
 from seepp.sim.scene import Scene
 
 # imagine(initial frame [64, 64, 3] uint8, task, plans, seed) -> each plan's 5 imagined keyframes [P, 5, 64, 64, 3]

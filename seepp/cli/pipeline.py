@@ -1,4 +1,4 @@
-"""`seepp repro`, `ablate`, `report`, `check`: the pipeline, its experiments and CI's gate."""
+"""`seepp repro`, `ablate`, `report`, `check`, `deps`: the pipeline, its experiments, CI's gate, the stages' deps."""
 
 from __future__ import annotations
 
@@ -133,6 +133,41 @@ def check(update: bool = typer.Option(False, "--update", help="write the baselin
     if broken:
         raise SeeppError(f"{len(broken)} rule(s) broken (the lines above; rules in {floors})")
     typer.echo(f"every rule holds ({floors}) and the committed dvc.lock matches the committed code")
+
+
+@app.command()
+def docs(check: bool = typer.Option(False, "--check", help="only say which documents are stale (exit 2 if any)")):
+    """Rewrite the tables of README.md and docs/*.md that are generated from metrics/tables.md.
+
+    Example: `dvc repro report && seepp docs`, then commit metrics/tables.md with the documents."""
+    from seepp.report.docs import refresh
+
+    stale = refresh(Path.cwd(), write=not check)
+    if check and stale:
+        raise SeeppError(f"stale tables in {', '.join(map(str, stale))}: run `seepp docs`")
+    typer.echo(f"rewrote {', '.join(map(str, stale))}" if stale else "every generated table matches metrics/tables.md")
+
+
+@app.command()
+def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's code deps instead of listing "
+                                    "the differences")):
+    """Each stage's code deps in dvc.yaml against the files its script imports (so a change re-runs exactly the
+    stages that run it). Exit 2 while they differ, unless --write rewrote them.
+
+    Example: after adding an import to seepp/video/train.py, `seepp deps --write`, then commit dvc.yaml."""
+    from seepp.experiments.deps import mismatches, write_deps
+
+    if write:
+        changed = write_deps(Path.cwd())
+        typer.echo(f"dvc.yaml: code deps of {', '.join(changed)} rewritten" if changed else "dvc.yaml: up to date")
+        return
+    wrong = mismatches(Path.cwd())
+    for stage, (missing, extra) in wrong.items():
+        typer.echo(f"{stage}: " + "; ".join([*(f"imports {d}, not a dep" for d in missing),
+                                              *(f"dep {d}, not imported" for d in extra)]))
+    if wrong:
+        raise SeeppError(f"{len(wrong)} stage(s) whose deps differ from their imports: `seepp deps --write`")
+    typer.echo("dvc.yaml: every stage's code deps are the files it imports")
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})

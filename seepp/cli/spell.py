@@ -84,7 +84,7 @@ def _start(word: str, seed: int | None, scene: str | None, image: Path | None, m
         return read_image_file(image), None
     if scene is not None:
         from seepp.cli.use import scene_frames
-        from seepp.evaluation.planner import scene_from_video
+        from seepp.sim.execute import scene_from_video
 
         video = video_row(scene, found(manifests, "--manifests"))
         if video["word"] != word:

@@ -58,7 +58,7 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
     _require_file(image, "--image")
     found(model, "--model")
     from seepp.data.manifest import video_objects
-    from seepp.evaluation.planner import is_valid
+    from seepp.core.plans import is_valid
     from seepp.planner.decoding import Planner
 
     objects, where = None, None

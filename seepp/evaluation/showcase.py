@@ -10,7 +10,6 @@ reads on each row's final board.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -21,12 +20,9 @@ from seepp.core.grammar import N_KEYFRAMES, parse_action
 from seepp.core.registry import SPLITS
 from seepp.data.manifest import video_objects
 from seepp.data.splits import train_test
+from seepp.evaluation.records import SHOWCASE_INDEX, SHOWCASE_ROWS
 from seepp.video.data import read_sequences
 from seepp.video.imagine import imagine
-
-ROWS = ("truth", "truth_plan", "planner_plan")
-INDEX = "showcase.json"
-
 
 def showcase_videos(videos: list[dict], per_split: int) -> list[tuple[str, dict]]:
     """(split, video): the first `per_split` test videos of each split, by video id."""
@@ -62,13 +58,5 @@ def write_showcase(predictor, planner, reader, showcase: list[tuple[str, dict]],
         entries.append({"video_id": video["video_id"], "test_of": split, "task": video["task"],
                         "word": video["word"], "truth_plan": list(video["plan"]),
                         "planner_plan": [a.text for a in plan] if plan else None,
-                        "final_board_read": {name: reading.to_json() for name, reading in zip(ROWS, finals)}})
-    write_json(out_dir / INDEX, {"model": predictor.kind, "rows": list(ROWS), "videos": entries})
-
-
-def split_rows(png: bytes) -> dict[str, np.ndarray]:
-    """A showcase PNG -> row name -> its keyframes [5, H, W, 3] uint8."""
-    image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
-    size = image.shape[0] // len(ROWS)
-    return {name: image[r * size:(r + 1) * size].reshape(size, N_KEYFRAMES, size, 3).transpose(1, 0, 2, 3)
-            for r, name in enumerate(ROWS)}
+                        "final_board_read": {name: reading.to_json() for name, reading in zip(SHOWCASE_ROWS, finals)}})
+    write_json(out_dir / SHOWCASE_INDEX, {"model": predictor.kind, "rows": list(SHOWCASE_ROWS), "videos": entries})

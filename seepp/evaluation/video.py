@@ -25,11 +25,11 @@ from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
 from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percentages
+from seepp.evaluation.records import HIGHER_IS_BETTER
 from seepp.video.data import read_sequences
 from seepp.video.imagine import imagine
 
 FRAME_METRICS = ("mse", "psnr", "ssim", "lpips")
-HIGHER_IS_BETTER = {"mse": False, "psnr": True, "ssim": True, "lpips": False, "cvvdp_jod": True}
 HOW = {
     "mse": "mean squared error per pixel, frames in [0, 1], predicted frames only",
     "psnr": "dB, peak 1 (identical frames capped at 100)",

@@ -37,8 +37,7 @@ from seepp.core.paths import (
 from seepp.core.registry import SPLITS
 from seepp.data.manifest import VIDEOS_FILE, read_videos
 from seepp.data.splits import train_test
-from seepp.evaluation.showcase import INDEX, split_rows
-from seepp.evaluation.video import HIGHER_IS_BETTER
+from seepp.evaluation.records import HIGHER_IS_BETTER, SHOWCASE_INDEX, split_rows
 from seepp.report.runs import experiment_refs, git
 
 # The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
@@ -93,7 +92,7 @@ class Run:
 
     @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
     def showcase(self) -> dict | None:
-        return self.json(f"{SHOWCASE_DIR}/{INDEX}")
+        return self.json(f"{SHOWCASE_DIR}/{SHOWCASE_INDEX}")
 
 
 def _read_json(read: Callable[[str], bytes | None], path: str) -> dict | None:

@@ -10,13 +10,48 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet
 
 from seepp.core.grammar import N_SLOTS
-from seepp.sim.world import BOARD_SIZE, CAMERA_EYE, CAMERA_FOV, CAMERA_TARGET, CAMERA_UP, LETTER_THICKNESS, slot_center
+from seepp.sim.geometry import (
+    BOARD_SIZE,
+    CAMERA_EYE,
+    CAMERA_FAR,
+    CAMERA_FOV,
+    CAMERA_NEAR,
+    CAMERA_TARGET,
+    CAMERA_UP,
+    LETTER_THICKNESS,
+    slot_center,
+)
 
-_VIEW = np.array(pybullet.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)).reshape(4, 4).T
-_PROJECTION = np.array(pybullet.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)).reshape(4, 4).T
+
+def view_matrix() -> np.ndarray:
+    """[4, 4] world -> camera, as pybullet's computeViewMatrix builds it (in its float32)."""
+    eye, target, up = (np.array(v, dtype=np.float32) for v in (CAMERA_EYE, CAMERA_TARGET, CAMERA_UP))
+    forward = _normalized(target - eye)
+    side = _normalized(np.cross(forward, _normalized(up)))
+    up = np.cross(side, forward)
+    view = np.eye(4, dtype=np.float32)
+    view[0, :3], view[1, :3], view[2, :3] = side, up, -forward
+    view[:3, 3] = -side @ eye, -up @ eye, forward @ eye
+    return view.astype(np.float64)
+
+
+def projection_matrix() -> np.ndarray:
+    """[4, 4] camera -> clip space, as pybullet's computeProjectionMatrixFOV builds it (square images)."""
+    near, far, two = np.float32(CAMERA_NEAR), np.float32(CAMERA_FAR), np.float32(2)
+    projection = np.zeros((4, 4), dtype=np.float32)
+    projection[0, 0] = projection[1, 1] = 1.0 / math.tan(math.radians(CAMERA_FOV) / 2)
+    projection[2, 2], projection[2, 3] = (far + near) / (near - far), two * far * near / (near - far)
+    projection[3, 2] = -1
+    return projection.astype(np.float64)
+
+
+def _normalized(v: np.ndarray) -> np.ndarray:
+    return v / np.sqrt(np.float32(v @ v))
+
+
+_VIEW, _PROJECTION = view_matrix(), projection_matrix()
 _SLOT_Z = BOARD_SIZE[2] + LETTER_THICKNESS / 2  # half-way up a letter lying on the board
 _AXIS = 0.03  # metres along a letter's reading direction, to find its angle in the image
 

@@ -16,15 +16,8 @@ import shapely
 
 from seepp.core.grammar import N_SLOTS, Action, Obj, apply_action, board_word
 from seepp.sim.scene import Scene, board_footprint
-from seepp.sim.world import (
-    BOARD_SIZE,
-    HOVER_Z,
-    LETTER_THICKNESS,
-    PANDA_HOME,
-    SLOT_PITCH,
-    World,
-    slot_center,
-)
+from seepp.sim.geometry import BOARD_SIZE, HOVER_Z, LETTER_THICKNESS, SLOT_PITCH, slot_center
+from seepp.sim.world import PANDA_HOME, World
 
 GRASP_TOLERANCE = 0.01  # the suction cup must touch within 1 cm of the letter's centre
 _SUBSTEP = 0.015  # metres of end-effector travel between IK solves

@@ -15,7 +15,7 @@ from shapely.geometry import box
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import LETTERS, WORD_LENGTH, Obj
 from seepp.sim.glyphs import glyph_outline
-from seepp.sim.world import (
+from seepp.sim.geometry import (
     BOARD_CENTER,
     BOARD_SIZE,
     LETTER_HEIGHT,

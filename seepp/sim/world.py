@@ -13,7 +13,6 @@ import math
 import os
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,25 +44,21 @@ from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
 from seepp.core.grammar import N_SLOTS, Obj  # noqa: E402
 from seepp.core.palette import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA  # noqa: E402
+from seepp.sim.geometry import (  # noqa: E402
+    BOARD_SIZE,
+    CAMERA_EYE,
+    CAMERA_FAR,
+    CAMERA_FOV,
+    CAMERA_NEAR,
+    CAMERA_TARGET,
+    CAMERA_UP,
+    LETTER_HEIGHT,
+    LETTER_THICKNESS,
+    LIGHT_DIRECTION,
+    SLOT_PITCH,
+    Pose2D,
+)
 from seepp.sim.glyphs import glyph_mesh_path  # noqa: E402
-
-# Geometry, metres. The board sits next to the robot, the letters in front of it.
-LETTER_HEIGHT = 0.105  # cap height: >= 8 px at 64x64 from the camera below
-LETTER_THICKNESS = 0.015
-SLOT_PITCH = 0.135
-BOARD_SIZE = (N_SLOTS * SLOT_PITCH + 0.04, 0.15, 0.01)  # along the slots, across, thick
-BOARD_CENTER = (0.40, 0.0)
-SCATTER_X = (0.50, 0.72)  # where off-board letter centres may lie
-SCATTER_Y = (-0.31, 0.31)
-HOVER_Z = 0.22
-
-
-# Near-top-down camera, image "up" toward the robot, so the board reads left to right.
-CAMERA_EYE = (0.78, 0.0, 1.40)
-CAMERA_TARGET = (0.50, 0.0, 0.0)
-CAMERA_UP = (-1.0, 0.0, 0.0)
-CAMERA_FOV = 32.0
-LIGHT_DIRECTION = (0.5, 0.3, 1.0)
 
 PANDA_URDF = "franka_panda/panda.urdf"
 PANDA_ARM_JOINTS = 7
@@ -73,23 +68,6 @@ _PANDA_LOWER = (-2.9, -1.76, -2.9, -3.07, -2.9, -0.0175, -2.9)
 _PANDA_UPPER = (2.9, 1.76, 2.9, -0.0698, 2.9, 3.75, 2.9)
 _REACH_SOLVES = 5  # IK solves from home toward a pose before it counts as unreachable
 _PANDA_RANGE = tuple(u - lo for lo, u in zip(_PANDA_LOWER, _PANDA_UPPER))
-
-
-def board_yaw(yaw_offset: float) -> float:
-    """World yaw of the board (and of an upright letter on it): slots run along world +y."""
-    return math.pi / 2 + yaw_offset
-
-
-def slot_center(board_x: float, board_y: float, yaw: float, slot: int) -> tuple[float, float]:
-    along = (slot - (N_SLOTS - 1) / 2) * SLOT_PITCH
-    return board_x + along * math.cos(yaw), board_y + along * math.sin(yaw)
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    x: float
-    y: float
-    yaw: float
 
 
 class World:
@@ -106,7 +84,7 @@ class World:
         c = self.client
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.view = c.computeViewMatrix(CAMERA_EYE, CAMERA_TARGET, CAMERA_UP)
-        self.projection = c.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, 0.1, 3.0)
+        self.projection = c.computeProjectionMatrixFOV(CAMERA_FOV, 1.0, CAMERA_NEAR, CAMERA_FAR)
         c.createMultiBody(0, -1, c.createVisualShape(c.GEOM_BOX, halfExtents=(0.7, 0.7, 0.02), rgbaColor=TABLE_RGBA),
                           (0.45, 0.0, -0.02))
         self.robot = c.loadURDF(PANDA_URDF, (0, 0, 0), useFixedBase=True)

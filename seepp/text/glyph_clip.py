@@ -21,9 +21,9 @@ from PIL import Image, ImageDraw, ImageFilter, ImageFont
 
 from seepp.core.files import atomic_path
 from seepp.core.grammar import COLORS, LETTERS, Obj
+from seepp.core.palette import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA
 from seepp.core.params import GlyphClipParams
 from seepp.nn import training
-from seepp.sim.world import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA
 from seepp.text.encoders import GLYPH_CLIP, GLYPH_CLIP_CONFIG, register_glyph_clip
 
 FONT_DIR = Path(matplotlib.get_data_path()) / "fonts" / "ttf"

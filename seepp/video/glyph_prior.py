@@ -19,8 +19,9 @@ import torch
 from PIL import Image, ImageDraw, ImageFont
 
 from seepp.core.grammar import COLORS, LETTERS
+from seepp.core.palette import RGB
 from seepp.sim.camera import object_pixels
-from seepp.sim.world import LETTER_HEIGHT, RGB
+from seepp.sim.geometry import LETTER_HEIGHT
 from seepp.text.glyph_clip import FONT_DIR, TRAIN_FONTS
 
 SCENE_FONT = "DejaVuSans-Bold.ttf"  # the font seepp/sim/glyphs.py extrudes the scene's letters from
