@@ -7,6 +7,7 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -15,6 +16,7 @@ stages:
       - seepp/core/registry.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
+      - seepp/data/frames.py
       - seepp/data/render.py
       - seepp/data/schemas.py
       - seepp/data/words.py
@@ -38,6 +40,7 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
@@ -64,6 +67,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/policy.py
@@ -103,6 +107,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -150,6 +155,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/progress.py
@@ -198,6 +204,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -240,6 +247,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -268,11 +276,15 @@ stages:
       - seepp/video/concepts.py
       - seepp/video/conditioning.py
       - seepp/video/copy_model.py
+      - seepp/video/copy_parts.py
       - seepp/video/data.py
       - seepp/video/glyph_prior.py
+      - seepp/video/held_out.py
       - seepp/video/imagine.py
+      - seepp/video/inputs.py
       - seepp/video/lstm.py
       - seepp/video/model.py
+      - seepp/video/resume.py
       - seepp/video/scene_state.py
       - seepp/video/train.py
       - data/manifests
@@ -301,6 +313,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -344,6 +357,7 @@ stages:
       - seepp/video/concepts.py
       - seepp/video/conditioning.py
       - seepp/video/copy_model.py
+      - seepp/video/copy_parts.py
       - seepp/video/data.py
       - seepp/video/glyph_prior.py
       - seepp/video/imagine.py
@@ -383,6 +397,7 @@ stages:
       - seepp/core/files.py
       - seepp/core/grammar.py
       - seepp/core/numbers.py
+      - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -423,6 +438,7 @@ stages:
       - seepp/video/concepts.py
       - seepp/video/conditioning.py
       - seepp/video/copy_model.py
+      - seepp/video/copy_parts.py
       - seepp/video/data.py
       - seepp/video/glyph_prior.py
       - seepp/video/imagine.py
@@ -455,6 +471,7 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
@@ -466,8 +483,11 @@ stages:
       - seepp/evaluation/__init__.py
       - seepp/evaluation/records.py
       - seepp/report/__init__.py
+      - seepp/report/figures.py
+      - seepp/report/gallery.py
       - seepp/report/report.py
       - seepp/report/runs.py
+      - seepp/report/tables.py
       - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json

@@ -9,15 +9,15 @@ the showcase every run imagines alike (reports/showcase/: the report's figures a
 import tempfile
 from pathlib import Path
 
-from seepp.core.errors import SeeppError, run_or_exit
+from seepp.core.errors import run_or_exit
 from seepp.core.files import write_json, write_metrics
-from seepp.core.params import EvaluateParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR, VIDEO_METRICS
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import split_name, train_test
+from seepp.data.splits import train_test
 from seepp.data.viz import side_by_side_gif, step_captions
 from seepp.evaluation.image_metrics import Lpips
 from seepp.evaluation.showcase import showcase_videos, write_showcase
@@ -29,26 +29,21 @@ from seepp.video.imagine import VideoPredictor
 
 def main():
     params = load_params()
-    split = split_name(params)
-    evaluate = EvaluateParams.from_params(params)
-    n_samples, per_split = evaluate.samples, evaluate.showcase
-    predictor = VideoPredictor(VIDEO_DIR)
-    if predictor.kind != params.get("model"):
-        raise SeeppError(f"{VIDEO_DIR} holds a {predictor.kind} model but params say model={params.get('model')}: "
-                         "run `dvc repro train`")
+    split, n_samples, per_split = params.split, params.evaluate.samples, params.evaluate.showcase
+    predictor = VideoPredictor(VIDEO_DIR, expected=params.model)
     videos = read_videos(MANIFEST_DIR).to_pylist()
     _, test = train_test(videos, split)
     planner = Planner(PLANNER_DIR) if predictor.needs_plan else None
     lpips = Lpips.load()
     reader = OcrReader(OCR_DIR)
-    with tracked_run("evaluate", {"seed": params["seed"], "split": split, "model": predictor.kind,
-                                  "evaluate": params["evaluate"]}) as run:
+    with tracked_run("evaluate", {"seed": params.seed, "split": split, "model": predictor.kind,
+                                  "evaluate": as_mapping(params.evaluate)}) as run:
         frames = read_frames(MANIFEST_DIR)
         with progress_bar(f"evaluate {predictor.kind}", total=len(test)) as advance:
             metrics, curve, samples = evaluate_model(predictor, reader, planner, test, frames,
-                                                     n_samples, params["seed"], lpips, advance,
+                                                     n_samples, params.seed, lpips, advance,
                                                      workers=default_workers())
-        write_showcase(predictor, planner, reader, showcase_videos(videos, per_split), frames, params["seed"],
+        write_showcase(predictor, planner, reader, showcase_videos(videos, per_split), frames, params.seed,
                        SHOWCASE_DIR)
         metrics = {"model": predictor.kind, "split": split, **metrics}
         run.log_metrics(metrics)

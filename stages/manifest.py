@@ -8,7 +8,7 @@ from seepp.data.manifest import build_manifest
 
 
 def main():
-    metrics = build_manifest(load_params(), RAW_DIR, MANIFEST_DIR)
+    metrics = build_manifest(load_params().data, RAW_DIR, MANIFEST_DIR)
     write_metrics(DATA_METRICS, metrics, first=("videos", "words", "splits"))
     print(f"manifests: {metrics['videos']} videos, {metrics['frames']} frames, {metrics['words']} words")
 

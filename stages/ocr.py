@@ -7,7 +7,7 @@ hides from the video models. Scored on the random split's test keyframes.
 
 from seepp.core.errors import run_or_exit
 from seepp.core.files import write_json, write_metrics
-from seepp.core.params import OcrParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
 from seepp.core.tracking import tracked_run
 from seepp.data.keyframes import frame_set
@@ -21,10 +21,10 @@ from seepp.ocr.train import train_ocr
 
 def main():
     params = load_params()
-    ocr_params = OcrParams.from_params(params)
+    ocr_params = params.ocr
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
     frames = read_frames(MANIFEST_DIR)
-    with tracked_run("ocr", {"seed": params["seed"], "ocr": params["ocr"]}) as run:
+    with tracked_run("ocr", {"seed": params.seed, "ocr": as_mapping(ocr_params)}) as run:
         training_frames = frame_set(frames, train)
         training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
                              copies=copy_sources(train, training_frames))

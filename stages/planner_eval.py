@@ -7,20 +7,20 @@ the simulated world changes).
 
 from seepp.core.errors import run_or_exit
 from seepp.core.files import write_metrics
-from seepp.core.params import PlannerParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_METRICS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_videos
-from seepp.data.splits import split_name, train_test
+from seepp.data.splits import train_test
 from seepp.evaluation.planner import evaluate
 from seepp.planner.decoding import Planner
 
 
 def main():
     params = load_params()
-    planner_params, split = PlannerParams.from_params(params), split_name(params)
+    planner_params, split = params.planner, params.split
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
-    with tracked_run("planner_eval", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
+    with tracked_run("planner_eval", {"seed": params.seed, "split": split, "planner": as_mapping(planner_params)}) as run:
         metrics = evaluate(Planner(PLANNER_DIR), train, test, image_size=64)
         metrics |= {"split": split, "base_model": planner_params.base_model or "none: trained from scratch",
                     "scene_aware": planner_params.scene_aware}

@@ -6,19 +6,19 @@ the simulator, so moving the camera or the arm re-runs `planner_eval`, not this.
 
 from seepp.core.errors import run_or_exit
 from seepp.core.files import write_metrics
-from seepp.core.params import PlannerParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_videos
-from seepp.data.splits import split_name, train_test
+from seepp.data.splits import train_test
 from seepp.planner.train import log_mlflow_model, train_planner
 
 
 def main():
     params = load_params()
-    planner_params, split = PlannerParams.from_params(params), split_name(params)
+    planner_params, split = params.planner, params.split
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
-    with tracked_run("planner_train", {"seed": params["seed"], "split": split, "planner": params["planner"]}) as run:
+    with tracked_run("planner_train", {"seed": params.seed, "split": split, "planner": as_mapping(planner_params)}) as run:
         training = train_planner(train, planner_params, PLANNER_DIR, run, held_out=test)
         run.log_model(PLANNER_DIR)
         log_mlflow_model(run, PLANNER_DIR)

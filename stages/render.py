@@ -7,7 +7,8 @@ from seepp.data.render import render_dataset
 
 
 def main():
-    index = render_dataset(load_params(), RAW_DIR)
+    params = load_params()
+    index = render_dataset(params.data, params.render, RAW_DIR)
     print(f"rendered {index['videos']} videos, {index['frames']} frames, {index['rejected_episodes']} rejected episodes")
 
 

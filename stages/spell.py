@@ -8,15 +8,15 @@ the video's own scene. The report's Table III.
 
 from seepp.agent.evaluate import evaluate_spelling
 from seepp.agent.spell import predictor_imagine
-from seepp.core.errors import SeeppError, run_or_exit
+from seepp.core.errors import run_or_exit
 from seepp.core.files import write_metrics
-from seepp.core.params import SpellParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SPELL_METRICS, VIDEO_DIR
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import split_name, train_test
+from seepp.data.splits import train_test
 from seepp.ocr.model import OcrReader
 from seepp.planner.decoding import Planner
 from seepp.sim.world import World
@@ -26,21 +26,18 @@ from seepp.video.imagine import VideoPredictor
 
 def main():
     params = load_params()
-    split, spell = split_name(params), SpellParams.from_params(params)
-    predictor = VideoPredictor(VIDEO_DIR)
-    if predictor.kind != params.get("model"):
-        raise SeeppError(f"{VIDEO_DIR} holds a {predictor.kind} model but params say model={params.get('model')}: "
-                         "run `dvc repro train`")
+    split, spell = params.split, params.spell
+    predictor = VideoPredictor(VIDEO_DIR, expected=params.model)
     _, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
     initial = [video[0].permute(1, 2, 0).numpy() for video in read_sequences(read_frames(MANIFEST_DIR), test,
                                                                              "keyframe").frames]
     world = World(64)
-    with tracked_run("spell", {"seed": params["seed"], "split": split, "model": predictor.kind,
-                               "spell": params["spell"]}) as run:
+    with tracked_run("spell", {"seed": params.seed, "split": split, "model": predictor.kind,
+                               "spell": as_mapping(spell)}) as run:
         try:
             with progress_bar(f"spell {predictor.kind}", total=len(test)) as advance:
                 metrics = evaluate_spelling(Planner(PLANNER_DIR), OcrReader(OCR_DIR), predictor_imagine(predictor),
-                                            world, test, initial, spell.k, spell.checks, params["seed"], advance,
+                                            world, test, initial, spell.k, spell.checks, params.seed, advance,
                                             workers=default_workers())
         finally:
             world.close()

@@ -9,7 +9,7 @@ only, nothing to train here. In every case models/text_encoder/encoder.json says
 
 from seepp.core.errors import run_or_exit
 from seepp.core.files import write_json, write_metrics
-from seepp.core.params import TextEncoderParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
@@ -18,7 +18,6 @@ from seepp.text.encoders import ClipEncoder, MiniLMEncoder
 from seepp.text.glyph_clip import (
     GLYPH_CLIP_FILE,
     UPRIGHT_ANGLE,
-    GlyphClipParams,
     held_out_glyphs,
     pretrain_glyph_clip,
     scene_crops,
@@ -28,12 +27,12 @@ from seepp.text.glyph_clip import (
 
 def main():
     params = load_params()
-    choice = TextEncoderParams.from_params(params)
+    choice = params.text_encoder
     TEXT_ENCODER_DIR.mkdir(parents=True, exist_ok=True)
     spec, metrics = {"name": choice.name}, {"encoder": choice.name}
-    with tracked_run("text_encoder", {"seed": params["seed"], "text_encoder": params["text_encoder"]}) as run:
+    with tracked_run("text_encoder", {"seed": params.seed, "text_encoder": as_mapping(choice)}) as run:
         if choice.name == "clip":
-            glyph = GlyphClipParams.from_params(params)
+            glyph = choice.glyph_clip
             pretrained = choice.pretrained
             if pretrained is None:
                 metrics["pretraining"] = pretrain_glyph_clip(glyph, TEXT_ENCODER_DIR, run)

@@ -11,22 +11,22 @@ from contextlib import nullcontext
 
 from seepp.core.errors import run_or_exit
 from seepp.core.files import write_json, write_metrics
-from seepp.core.params import VideoParams, load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
 from seepp.core.registry import MODELS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
-from seepp.data.splits import split_name, train_test
+from seepp.data.splits import train_test
 from seepp.text.encoders import read_spec
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
-from seepp.video.train import hold_out, loss_curve, train_video
+from seepp.video.held_out import hold_out, loss_curve
+from seepp.video.train import train_video
 
 
 def main():
     params = load_params()
-    video = VideoParams.from_params(params)
-    split = split_name(params)
+    video, split = params.video, params.split
     train, _ = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
     spec = read_spec() if MODELS[video.model][0] == "text_encoder" else None
     conditioner = Conditioner.build(video.model, train, spec)
@@ -34,7 +34,7 @@ def main():
     frames = read_frames(MANIFEST_DIR)
     data = read_sequences(frames, fit, video.mode)
     held_out = read_sequences(frames, held, video.mode) if held else None
-    logged = {"seed": video.seed, "split": split, "model": video.model, "video": params["video"]}
+    logged = {"seed": video.seed, "split": split, "model": video.model, "video": as_mapping(video)}
     rank = int(os.environ.get("RANK", "0"))  # under torchrun, rank 0 alone tracks and writes
     with tracked_run("train", logged) if rank == 0 else nullcontext() as run:
         metrics = train_video(video, data, conditioner, VIDEO_DIR, run, held_out=held_out)

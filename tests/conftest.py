@@ -4,6 +4,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from seepp.core.params import check_params
 from seepp.experiments import profiles
 from seepp.sim.world import World
 
@@ -60,8 +61,8 @@ def ci_dataset(ci_params, tmp_path_factory) -> Path:
     from seepp.data.render import render_dataset
 
     root = tmp_path_factory.mktemp("ci_data")
-    render_dataset(ci_params, root / "raw", workers=2, show_progress=False)
-    build_manifest(ci_params, root / "raw", root / "manifests")
+    render_dataset(check_params(ci_params).data, check_params(ci_params).render, root / "raw", workers=2, show_progress=False)
+    build_manifest(check_params(ci_params).data, root / "raw", root / "manifests")
     return root / "manifests"
 
 
@@ -81,7 +82,6 @@ def ci_video(ci_dataset, ci_params) -> dict:
 @pytest.fixture(scope="session")
 def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     """The OCR trained as the ci profile trains it, on the ci dataset's random-split training frames."""
-    from seepp.core.params import OcrParams
     from seepp.data.keyframes import frame_set
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
@@ -93,7 +93,7 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     frames = read_frames(ci_dataset)
     out = tmp_path_factory.mktemp("ocr")
     data = frame_set(frames, train)
-    summary = train_ocr(data, OcrParams.from_params(ci_params), out, show_progress=False,
+    summary = train_ocr(data, check_params(ci_params).ocr, out, show_progress=False,
                         copies=copy_sources(train, data))
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 

@@ -37,7 +37,7 @@ def write_params(tmp_path, params):
 
 
 @pytest.mark.parametrize("change, fragment", [
-    (lambda p: p["data"].update(colors=["red", "magenta"]), "unknown colors ['magenta']"),
+    (lambda p: p["data"].update(colors=["red", "magenta"]), "data.colors must be one of red, green, blue, yellow, purple, orange, got 'magenta'"),
     (lambda p: p["data"].update(n_videos=0), "n_videos must be positive"),
     (lambda p: p["data"].update(unseen_letters=["F", "J", "Q"]), "4 distinct capital letters"),
     (lambda p: p["data"].update(unseen_letters=["F", "J", "Q", "Q"]), "4 distinct capital letters"),

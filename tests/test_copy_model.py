@@ -10,23 +10,24 @@ import torch
 
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import COLORS, LETTERS, parse_action
-from seepp.core.params import VideoParams
+from seepp.core.params import VideoParams, check_params
 from seepp.nn.letter_pixels import color_distance, dilate, letter_mask, move_pixels
 from seepp.evaluation.plan_scores import planned_boards
 from seepp.video.conditioning import Conditioner
-from seepp.video.copy_model import PROPOSALS, angle_of, crop, wrap
+from seepp.video.copy_parts import PROPOSALS, angle_of, crop, wrap
 from seepp.video.data import to_float
 from seepp.video.glyph_prior import GlyphPaster, letter_pixels
 from seepp.video.imagine import VideoPredictor, imagine, imagine_plans
 from seepp.video.model import build_model
 from seepp.video.scene_state import glyph_ids
-from seepp.video.train import StepVectors, model_config, train_video
+from seepp.video.inputs import StepVectors, model_config
+from seepp.video.train import train_video
 
 from .test_video import WordVectors
 
 
 def copy_params(ci_params, **copy_changes) -> VideoParams:
-    params = VideoParams.from_params({**ci_params, "model": "ecsm_copy"})
+    params = check_params({**ci_params, "model": "ecsm_copy"}).video
     return replace(params, copy=replace(params.copy, **copy_changes))
 
 
@@ -120,10 +121,10 @@ def test_a_tiny_training_run_finds_the_named_letter_on_held_out_frames(ci_video,
     with torch.no_grad():
         for t in range(5):
             seen = model.see(to_float(data.frames[:, t]))
-            size = seen["size"]
-            objectness = seen["objectness"].view(-1, 1, size, size)
+            size = seen.size
+            objectness = seen.objectness.view(-1, 1, size, size)
             peaks = objectness == torch.nn.functional.max_pool2d(objectness, 3, 1, 1)
-            candidates = torch.where(peaks.flatten(1), seen["objectness"], -torch.inf).topk(PROPOSALS, 1).indices
+            candidates = torch.where(peaks.flatten(1), seen.objectness, -torch.inf).topk(PROPOSALS, 1).indices
             for i in range(state.objects.shape[2]):
                 obj = state.objects[:, t, i]
                 letter, color = obj[:, 3].long(), obj[:, 4].long()
@@ -302,15 +303,15 @@ def test_copy_params_are_checked(ci_params):
     params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
     params["video"]["copy"]["widht"] = 8
     with pytest.raises(SeeppError, match="widht"):
-        VideoParams.from_params(params)
+        check_params(params).video
     params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
     params["video"]["mode"] = "dense"
     with pytest.raises(SeeppError, match="keyframes only"):
-        VideoParams.from_params(params)
+        check_params(params).video
     params = copy.deepcopy({**ci_params, "model": "ecsm_copy"})
     params["video"]["copy"]["epochs"] = 0
     with pytest.raises(SeeppError, match="positive"):
-        VideoParams.from_params(params)
+        check_params(params).video
 
 
 def test_step_vectors_and_glyphs_of_a_plan(ci_video):

@@ -7,6 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from seepp.core.errors import SeeppError
+from seepp.core.params import check_params
 from seepp.data import schemas
 from seepp.data.manifest import FRAMES_FILE, VIDEOS_FILE, build_manifest
 from seepp.data.render import render_dataset
@@ -25,8 +26,8 @@ def dataset(tmp_path_factory, default_params):
     out = {}
     for workers in (1, 2):
         raw, manifests = root / f"raw{workers}", root / f"manifests{workers}"
-        index = render_dataset(params, raw, workers=workers, show_progress=False)
-        metrics = build_manifest(params, raw, manifests)
+        index = render_dataset(check_params(params).data, check_params(params).render, raw, workers=workers, show_progress=False)
+        metrics = build_manifest(check_params(params).data, raw, manifests)
         out[workers] = {"raw": raw, "manifests": manifests, "index": index, "metrics": metrics}
     out["params"] = params
     return out
@@ -100,10 +101,10 @@ def test_missing_or_corrupt_shard_is_named(dataset, tmp_path):
     data[len(data) // 2] ^= 0xFF
     victim.write_bytes(bytes(data))
     with pytest.raises(SeeppError, match=f"corrupt shard .*{victim.name}"):
-        build_manifest(dataset["params"], raw, tmp_path / "manifests")
+        build_manifest(check_params(dataset["params"]).data, raw, tmp_path / "manifests")
     victim.unlink()
     with pytest.raises(SeeppError, match=f"missing shard .*{victim.name}"):
-        build_manifest(dataset["params"], raw, tmp_path / "manifests")
+        build_manifest(check_params(dataset["params"]).data, raw, tmp_path / "manifests")
     assert not (tmp_path / "manifests").exists()
 
 
@@ -122,17 +123,16 @@ def test_a_failure_mid_render_leaves_nothing_behind(tmp_path, tiny_params, monke
     monkeypatch.setattr(render_module, "run_episode", fails_from_the_third_video)
     out = tmp_path / "raw"
     with pytest.raises(SeeppError, match="episodes in a row failed"):
-        render_dataset(tiny_params, out, workers=1, show_progress=False)
+        render_dataset(check_params(tiny_params).data, check_params(tiny_params).render, out, workers=1, show_progress=False)
     assert len(calls) > 2  # the first shard was written before the failure
     assert not out.exists() and not list(tmp_path.glob("*.partial"))
 
 
 def test_one_color_keeps_only_words_without_repeated_letters(tiny_params):
-    from seepp.core.params import DataParams
     from seepp.data.render import plan_videos
 
     tiny_params["data"]["colors"] = ["red"]
-    words = {job.word for job in plan_videos(DataParams.from_params(tiny_params))}
+    words = {job.word for job in plan_videos(check_params(tiny_params).data)}
     assert len(words) == 5 and all(len(set(w)) == 4 for w in words)
 
 
@@ -143,7 +143,6 @@ def test_the_default_and_paper_profiles_have_the_papers_split_sizes(default_para
 
     import yaml
 
-    from seepp.core.params import DataParams
     from seepp.data.manifest import assign_splits
     from seepp.data.render import plan_videos
     from tests.conftest import REPO
@@ -151,7 +150,7 @@ def test_the_default_and_paper_profiles_have_the_papers_split_sizes(default_para
     params = copy.deepcopy(default_params)
     if profile == "paper":
         params["data"].update(yaml.safe_load((REPO / "profiles" / "paper.yaml").read_text())["data"])
-    data = DataParams.from_params(params)
+    data = check_params(params).data
     words = [job.word for job in plan_videos(data)]
     assert len(words) == 5154 and len(set(words)) == 3368
     sizes = {}
@@ -166,10 +165,9 @@ def test_the_random_split_of_one_video_per_word_puts_whole_words_on_the_test_sid
     """No word has a video to spare for training: every test word is a test-only word, at the sizes asked."""
     import dataclasses
 
-    from seepp.core.params import DataParams
     from seepp.data.manifest import random_split
 
-    data = dataclasses.replace(DataParams.from_params(default_params), n_videos=200, n_words=200)
+    data = dataclasses.replace(check_params(default_params).data, n_videos=200, n_words=200)
     words = [f"W{i:03d}" for i in range(200)]
     sides = random_split(words, data)
     assert sides.count("test") == round(200 * data.random_test_fraction) == 18
@@ -179,8 +177,8 @@ def test_the_random_split_of_one_video_per_word_puts_whole_words_on_the_test_sid
 def test_a_keyframe_only_render_stores_the_five_keyframes(tiny_params, tmp_path):
     """render.dense false (the default): each video is its 5 keyframes, the last spelling the word."""
     assert tiny_params["render"]["dense"] is False
-    render_dataset(tiny_params, tmp_path / "raw", workers=1, show_progress=False)
-    metrics = build_manifest(tiny_params, tmp_path / "raw", tmp_path / "manifests")
+    render_dataset(check_params(tiny_params).data, check_params(tiny_params).render, tmp_path / "raw", workers=1, show_progress=False)
+    metrics = build_manifest(check_params(tiny_params).data, tmp_path / "raw", tmp_path / "manifests")
     frames = pq.read_table(tmp_path / "manifests" / FRAMES_FILE).to_pylist()
     assert metrics["frames"] == metrics["keyframes"] == 5 * tiny_params["data"]["n_videos"] == len(frames)
     assert [f["keyframe_index"] for f in frames[:5]] == [0, 1, 2, 3, 4]
@@ -227,9 +225,9 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     params = copy.deepcopy(dataset["params"])
     params["data"].update(n_videos=18, n_words=15)
     out = tmp_path / "raw"
-    script = (f"import json; from seepp.data.render import render_dataset; "
-              f"render_dataset(json.loads({json.dumps(json.dumps(params))}), {str(out)!r}, workers=2, "
-              "show_progress=False)")
+    script = (f"import json; from seepp.core.params import check_params; from seepp.data.render import render_dataset; "
+              f"p = check_params(json.loads({json.dumps(json.dumps(params))})); "
+              f"render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False)")
     process = subprocess.Popen([sys.executable, "-c", script])
     deadline = time.time() + 240
     while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
@@ -239,7 +237,7 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     time.sleep(delay)
     assert process.poll() is None, f"the render finished {delay:.2f} s after its first shard"
     with pytest.raises(SeeppError, match="another render is writing"):
-        render_dataset(params, out, workers=1, show_progress=False)
+        render_dataset(check_params(params).data, check_params(params).render, out, workers=1, show_progress=False)
     workers = _children(process.pid)
     assert workers
     process.send_signal(signal.SIGKILL)
@@ -249,9 +247,9 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
         time.sleep(0.2)
     assert not any(_alive(w) for w in workers), "a worker outlived the render"
     assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
-    index = render_dataset(params, out, workers=2, show_progress=False)
+    index = render_dataset(check_params(params).data, check_params(params).render, out, workers=2, show_progress=False)
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
-    whole = render_dataset(params, tmp_path / "uninterrupted" / "raw", workers=1, show_progress=False)
+    whole = render_dataset(check_params(params).data, check_params(params).render, tmp_path / "uninterrupted" / "raw", workers=1, show_progress=False)
     assert index == whole, f"killed {delay:.2f} s after the first shard"
     assert sorted(os.listdir(out)) == sorted(os.listdir(tmp_path / "uninterrupted" / "raw"))
 

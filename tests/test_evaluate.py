@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from seepp.core.grammar import Obj, parse_action
-from seepp.core.params import VideoParams
+from seepp.core.params import check_params
 from seepp.data.manifest import read_frames
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
 from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percentages, planned_boards
@@ -132,7 +132,7 @@ def tiny_csm(ci_dataset, ci_params, tmp_path_factory):
     train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)
     out = tmp_path_factory.mktemp("csm")
-    params = replace(VideoParams.from_params({**ci_params, "model": "csm"}), epochs=2)
+    params = replace(check_params({**ci_params, "model": "csm"}).video, epochs=2)
     train_video(params, read_sequences(frames, train, "keyframe"), Conditioner.build("csm", train), out,
                 show_progress=False, resume_dir=out / "resume")
     return {"predictor": VideoPredictor(out), "train": train, "test": test, "frames": frames}

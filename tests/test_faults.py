@@ -8,6 +8,7 @@ import torch
 from PIL import Image
 
 from seepp.core.errors import SeeppError
+from seepp.core.params import check_params
 
 
 def _damage(path, how: str) -> None:
@@ -22,12 +23,11 @@ def _damage(path, how: str) -> None:
 def tiny_video_model(ci_video, tmp_path_factory):
     from dataclasses import replace
 
-    from seepp.core.params import VideoParams
     from seepp.video.conditioning import Conditioner
     from seepp.video.train import train_video
 
     root = tmp_path_factory.mktemp("video_model")
-    params = replace(VideoParams.from_params({**ci_video["params"], "model": "svg_lp"}), epochs=1)
+    params = replace(check_params({**ci_video["params"], "model": "svg_lp"}).video, epochs=1)
     train_video(params, ci_video["data"], Conditioner.build("svg_lp", ci_video["train"]), root / "model",
                 show_progress=False, resume_dir=root / "resume")
     return root / "model"
@@ -122,11 +122,10 @@ def test_a_damaged_embedding_cache_is_rebuilt(tmp_path):
 def test_a_half_written_resume_checkpoint_is_set_aside_and_the_run_starts_over(ci_video, tmp_path):
     from dataclasses import replace
 
-    from seepp.core.params import VideoParams
     from seepp.video.conditioning import Conditioner
     from seepp.video.train import train_video
 
-    params = replace(VideoParams.from_params({**ci_video["params"], "model": "svg_lp"}), epochs=2, checkpoint_every=1)
+    params = replace(check_params({**ci_video["params"], "model": "svg_lp"}).video, epochs=2, checkpoint_every=1)
     conditioner, data = Conditioner.build("svg_lp", ci_video["train"]), ci_video["data"]
     whole = train_video(params, data, conditioner, tmp_path / "whole", show_progress=False, resume_dir=tmp_path / "r1")
     assert train_video(params, data, conditioner, tmp_path / "split", show_progress=False, resume_dir=tmp_path / "r2",
@@ -144,7 +143,7 @@ def test_a_render_index_of_another_shape_is_named(tmp_path, default_params):
     for text in ("[]", '{"shards": 3}', '{"shards": [{"files": {"videos": {"file": "../x"}}}]}'):
         (tmp_path / INDEX_FILE).write_text(text)
         with pytest.raises(SeeppError, match="not a render index"):
-            build_manifest(default_params, tmp_path, tmp_path / "manifests")
+            build_manifest(check_params(default_params).data, tmp_path, tmp_path / "manifests")
 
 
 def test_a_manifest_missing_a_column_or_truncated_is_named(ci_dataset, tmp_path):
@@ -214,5 +213,5 @@ def test_a_render_refuses_to_start_beside_another_on_the_same_folder(tmp_path, t
     out.mkdir()
     (out / "kept").write_text("the other render's")
     with file_lock(tmp_path / ".raw.lock"), pytest.raises(SeeppError, match="another render is writing"):
-        render_dataset(tiny_params, out, workers=1, show_progress=False)
+        render_dataset(check_params(tiny_params).data, check_params(tiny_params).render, out, workers=1, show_progress=False)
     assert (out / "kept").read_text() == "the other render's" and not list(tmp_path.glob("*.partial"))

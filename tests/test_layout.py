@@ -2,6 +2,7 @@
 below it, the base free of torch and pybullet, and every DVC stage's deps covering the code
 its script imports (so what a change re-runs can be read off dvc.yaml, and never drifts)."""
 
+import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -98,6 +99,31 @@ def test_report_loads_no_torch_and_training_targets_no_pybullet():
     stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
     for name in ("ocr", "text_encoder", "train", "evaluate"):
         assert "seepp/sim/world.py" not in stages[name]["deps"], name
+
+
+MAX_FILE_LINES, MAX_FUNCTION_LINES = 300, 60
+LONG_FILES = {  # file -> why it may be longer
+    "seepp/video/copy_model.py": "one nn.Module whose steps (see, pick, place, copy, fill, imagine) share its heads and "
+                                 "are read top to bottom; its parts already live in copy_parts.py",
+}
+LONG_FUNCTIONS: dict[str, str] = {}  # "file:function" -> why it may be longer
+
+
+def test_no_file_or_function_is_longer_than_a_sitting():
+    """Library and stage code in files of at most ~300 lines and functions of at most ~60, bar the allowlist."""
+    long = []
+    for path in sorted([*(ROOT / "seepp").rglob("*.py"), *(ROOT / "stages").glob("*.py")]):
+        name, source = path.relative_to(ROOT).as_posix(), path.read_text()
+        if len(source.splitlines()) > MAX_FILE_LINES and name not in LONG_FILES:
+            long.append(f"{name}: {len(source.splitlines())} lines")
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES and f"{name}:{node.name}" not in LONG_FUNCTIONS:
+                    long.append(f"{name}: {node.name}() {lines} lines")
+    assert not long, long
+    for name in LONG_FILES:  # an entry that no longer needs its place leaves the list
+        assert len((ROOT / name).read_text().splitlines()) > MAX_FILE_LINES, f"{name} fits now: drop it from LONG_FILES"
 
 
 def test_the_planner_trains_without_the_simulator():

@@ -13,7 +13,7 @@ from scipy.ndimage import gaussian_filter
 
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import COLORS, Obj
-from seepp.core.params import OcrParams
+from seepp.core.params import OcrParams, check_params
 from seepp.core.policy import plan_actions, sample_order
 from seepp.data.frames import decode_frame
 from seepp.data.keyframes import frame_set
@@ -213,7 +213,7 @@ def test_inventory_scores_by_hand():
 def test_bad_ocr_params_are_one_line(ci_params):
     params = {**ci_params, "ocr": {**ci_params["ocr"], "glyph_width": 0}}
     with pytest.raises(SeeppError, match="ocr.glyph_width"):
-        OcrParams.from_params(params)
+        check_params(params).ocr
 
 
 def _seepp(*args, cwd=REPO):

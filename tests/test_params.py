@@ -12,17 +12,27 @@ import yaml
 
 from seepp.core.errors import SeeppError
 from seepp.core.numbers import flatten
-from seepp.core.params import Params, Section, check_params, defaults
+from seepp.core.params import Params, check_params, defaults, load_params, params_yaml
 from seepp.experiments import profiles
 from tests.conftest import REPO
-
-SECTIONS = Section.__subclasses__()
 
 
 def test_params_yaml_holds_the_defaults(default_params):
     """The dataclasses' defaults are the default profile; params.yaml writes the same values out."""
     assert default_params == defaults()
     assert check_params(default_params) == Params()
+
+
+def options(cls=Params, where=""):
+    """(dotted key, field) of every option of params.yaml, sections walked into."""
+    for f in fields(cls):
+        if f.metadata.get("top_level"):
+            continue
+        key = f"{where}.{f.name}" if where else f.name
+        if is_dataclass(f.default):
+            yield from options(type(f.default), key)
+        else:
+            yield key, f
 
 
 def test_every_field_has_a_doc():
@@ -32,8 +42,45 @@ def test_every_field_has_a_doc():
             if is_dataclass(f.default):
                 walk(type(f.default))
     walk(Params)
-    assert {cls.PATH for cls in SECTIONS} >= {"data", "render", "planner", "ocr", "text_encoder",
-                                              "text_encoder.glyph_clip", "video", "video.copy", "evaluate"}
+
+
+def test_params_yaml_is_written_from_the_options_with_their_docs_as_comments():
+    text = (REPO / "params.yaml").read_text()
+    assert text == params_yaml(), "params.yaml differs from seepp.core.params.params_yaml(): write it from there"
+    for key, f in options():
+        assert f"{key.split('.')[-1]}: " in text and f"# {f.metadata['doc']}" in text, key
+    assert load_params(REPO / "params.yaml") == Params()
+
+
+def _set(params: dict, key: str, value):
+    *parents, last = key.split(".")
+    node = params
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[last] = value
+
+
+@pytest.mark.parametrize("key, f", [(k, f) for k, f in options() if {"low", "high", "above", "choices"} & set(f.metadata)],
+                         ids=lambda item: item if isinstance(item, str) else "")
+def test_every_bounded_option_refuses_a_value_outside_its_range(default_params, key, f):
+    """One range check for every section: each bound an option declares is enforced, with the key named."""
+    meta = f.metadata
+    if "choices" in meta:
+        bad = "no-such-choice"
+    elif "above" in meta:
+        bad = meta["above"]
+    elif "low" in meta:
+        bad = meta["low"] - 1
+    else:
+        bad = meta["high"] * 2 + 1
+    if isinstance(f.default, tuple):
+        bad = [bad]
+    elif isinstance(f.default, float) and not isinstance(bad, str):
+        bad = float(bad)
+    params = copy.deepcopy(default_params)
+    _set(params, key, bad)
+    with pytest.raises(SeeppError, match="^params: " + key.replace(".", r"\.") + " must be"):
+        check_params(params)
 
 
 @pytest.mark.parametrize("name", profiles.available() or ["(none)"])
@@ -41,11 +88,6 @@ def test_every_profile_loads_through_every_section(default_params, name):
     changes = profiles.overrides(name, REPO / "profiles")
     params = profiles.applied(default_params, changes)
     checked = check_params(params)
-    for cls in SECTIONS:
-        value = checked
-        for part in cls.PATH.split("."):
-            value = getattr(value, part)
-        assert cls.from_params(params) == value
     # the profile's own values are the ones read (not the defaults)
     for key, value in flatten(changes).items():
         read = checked
@@ -69,11 +111,7 @@ def test_every_profile_loads_through_every_section(default_params, name):
 ])
 def test_a_bad_key_or_value_is_one_line_naming_it(default_params, path, value, message):
     params = copy.deepcopy(default_params)
-    *parents, last = path.split(".")
-    node = params
-    for part in parents:
-        node = node.setdefault(part, {})
-    node[last] = value
+    _set(params, path, value)
     with pytest.raises(SeeppError, match="^params: " + message.replace("?", r"\?").replace("(", r"\(")):
         check_params(params)
 

@@ -13,18 +13,11 @@ from PIL import Image
 
 from tests.conftest import REPO
 
-from seepp.report.report import (
-    PAPER_TABLE_II,
-    Run,
-    gallery_html,
-    gather_runs,
-    keyframe_figure,
-    table_one,
-    table_three,
-    table_two,
-    tables_markdown,
-    write_report,
-)
+from seepp.report.figures import keyframe_figure
+from seepp.report.gallery import gallery_html
+from seepp.report.report import write_report
+from seepp.report.runs import Run, gather_runs
+from seepp.report.tables import PAPER_TABLE_II, table_one, table_three, table_two, tables_markdown
 
 VIDEO = {
     "model": "ecsm", "split": "random", "mode": "keyframe", "test_videos": 2, "samples": 2,
@@ -288,20 +281,20 @@ def test_an_experiment_only_in_git_has_its_gallery_images_written_beside_the_pag
 def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
     """video.copy is ecsm_copy's alone: a CSM run saved before it existed still shares the tables,
     while two ecsm_copy runs of other copy params do not."""
-    from seepp.report.report import _shared_params
+    from seepp.report.runs import shared_params
 
     old = yaml.safe_dump({"model": "csm", "split": "unseen", "video": {"nf": 8, "mode": "keyframe"}})
     workspace = {"model": "ecsm_copy", "split": "random", "video": {"nf": 8, "mode": "keyframe", "copy": {"width": 16}}}
-    assert _shared_params(old, "csm") == _shared_params(yaml.safe_dump(workspace), "csm")
+    assert shared_params(old, "csm") == shared_params(yaml.safe_dump(workspace), "csm")
     wider = {**workspace, "video": {**workspace["video"], "copy": {"width": 32}}}
-    assert _shared_params(yaml.safe_dump(wider), "ecsm_copy") != _shared_params(yaml.safe_dump(workspace), "ecsm_copy")
-    assert _shared_params(old, "csm") != _shared_params(yaml.safe_dump({**workspace, "seed": 1}), "csm")
+    assert shared_params(yaml.safe_dump(wider), "ecsm_copy") != shared_params(yaml.safe_dump(workspace), "ecsm_copy")
+    assert shared_params(old, "csm") != shared_params(yaml.safe_dump({**workspace, "seed": 1}), "csm")
     held = {**workspace, "video": {**workspace["video"], "held_out": 16}}  # saved before held-out videos: still shared
-    assert _shared_params(old, "csm") == _shared_params(yaml.safe_dump(held), "csm")
+    assert shared_params(old, "csm") == shared_params(yaml.safe_dump(held), "csm")
 
 
 def test_wilson_intervals_stay_inside_0_to_100_and_match_a_known_value():
-    from seepp.report.report import wilson
+    from seepp.report.tables import wilson
 
     assert wilson(844, 864) == (96.45, 98.5)  # ecsm_copy's final keyframe, random split
     assert wilson(0, 8) == (0.0, 32.44) and wilson(8, 8) == (67.56, 100.0)
@@ -313,7 +306,7 @@ def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
     import os
     import sys
 
-    from seepp.report.report import headline
+    from seepp.report.runs import headline
 
     spell = _spell({"free_plan": 2, "imagined_k4": 4, "imagined_k8": 7}, 9, 12)
     files = {"metrics/train.json": json.dumps({"train_videos": 530, "held_out": {"videos": 16, "rollout_mse": 0.004,

@@ -7,7 +7,7 @@ import pytest
 from scipy.ndimage import binary_dilation
 
 from seepp.core.grammar import COLORS, N_SLOTS
-from seepp.core.params import DataParams, RenderParams
+from seepp.core.params import check_params
 from seepp.core.policy import plan_actions, sample_order
 from seepp.data import render as render_module
 from seepp.data.render import VideoJob, render_video
@@ -175,7 +175,7 @@ def test_failed_episodes_are_resampled_and_counted(world, tiny_params, monkeypat
         return Scene(scene.word, scene.word_objects, moved, scene.board)
 
     monkeypatch.setattr(render_module, "sample_scene", first_one_unreachable)
-    data, render = DataParams.from_params(tiny_params), RenderParams.from_params(tiny_params)
+    data, render = check_params(tiny_params).data, check_params(tiny_params).render
     episode, rejected = render_video(world, VideoJob(0, "MATE"), data, render)
     assert rejected == 1 and len(calls) == 2
     assert episode.frames[-1].board == list(calls[1].word_objects)

@@ -9,10 +9,11 @@ import pytest
 
 from seepp.agent.spell import act_in, spell, symbolic_check
 from seepp.core.grammar import COLORS, N_SLOTS, GrammarError, Obj, apply_action, board_word, execute_plan, parse_action
-from seepp.sim.execute import Execution
+from seepp.core.params import check_params
 from seepp.core.policy import plan_actions, sample_order, valid_orders
 from seepp.ocr.model import Reading as OcrReading
 from seepp.sim.episode import run_episode
+from seepp.sim.execute import Execution
 from seepp.sim.scene import Scene, sample_scene
 
 from .conftest import REPO
@@ -274,7 +275,6 @@ def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, ti
 
     from dataclasses import replace
 
-    from seepp.core.params import PlannerParams, VideoParams
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
     from seepp.planner.train import train_planner
@@ -283,9 +283,9 @@ def test_seepp_spell_runs_the_loop_with_trained_models(ci_dataset, ci_params, ti
     from seepp.video.train import train_video
 
     train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
-    train_planner(train, replace(PlannerParams.from_params(ci_params), epochs=2), tmp_path / "planner",
+    train_planner(train, replace(check_params(ci_params).planner, epochs=2), tmp_path / "planner",
                   show_progress=False)
-    params = replace(VideoParams.from_params({**ci_params, "model": "csm"}), epochs=1)
+    params = replace(check_params({**ci_params, "model": "csm"}).video, epochs=1)
     train_video(params, read_sequences(read_frames(ci_dataset), train, "keyframe"), Conditioner.build("csm", train),
                 tmp_path / "video", show_progress=False, resume_dir=tmp_path / "resume")
     gif = tmp_path / "spell.gif"

@@ -12,14 +12,16 @@ import torch
 
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import CSMLabel, parse_action
-from seepp.core.params import VideoParams
+from seepp.core.params import VideoParams, check_params
 from seepp.core.registry import MODELS
 from seepp.text.encoders import OneHotEncoder
 from seepp.video.conditioning import Conditioner, constituent_phrases
 from seepp.video.data import read_sequences, to_float
 from seepp.video.imagine import VideoPredictor, imagine
 from seepp.video.model import VideoModel, build_model
-from seepp.video.train import CopySupervision, StepVectors, hold_out, loss_curve, model_config, train_video
+from seepp.video.held_out import hold_out, loss_curve
+from seepp.video.inputs import CopySupervision, StepVectors, model_config
+from seepp.video.train import train_video
 
 from .conftest import REPO
 
@@ -43,7 +45,7 @@ def conditioner_for(kind, train):
 
 
 def tiny(ci_params, kind, **changes) -> VideoParams:
-    return replace(VideoParams.from_params({**ci_params, "model": kind}), **changes)
+    return replace(check_params({**ci_params, "model": kind}).video, **changes)
 
 
 def test_sequences_are_the_keyframes_and_their_actions(ci_video):
@@ -394,7 +396,7 @@ from seepp.data.splits import train_test
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
 from seepp.video.train import train_video
-from seepp.core.params import VideoParams
+from seepp.core.params import check_params
 manifests, out = Path(sys.argv[1]), Path(sys.argv[2])
 def merged(base, overrides):
     out = dict(base)
@@ -403,7 +405,7 @@ def merged(base, overrides):
     return out
 params = merged(yaml.safe_load(open("{repo}/params.yaml")), yaml.safe_load(open("{repo}/profiles/ci.yaml")))
 train, _ = train_test(read_videos(manifests).to_pylist(), "random")
-video = replace(VideoParams.from_params({{**params, "model": "{model}"}}), epochs={epochs}, checkpoint_every=1)
+video = replace(check_params({{**params, "model": "{model}"}}).video, epochs={epochs}, checkpoint_every=1)
 summary = train_video(video, read_sequences(read_frames(manifests), train, "keyframe"),
                       Conditioner.build("{model}", train), out, show_progress=False, resume_dir=out / "resume")
 if summary:

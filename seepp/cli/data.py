@@ -20,7 +20,8 @@ def render(params: Path = ParamsOption, out: Path = typer.Option(RAW_DIR, help="
     at_least(workers, 0, "--workers")
     from seepp.data.render import render_dataset
 
-    index = render_dataset(load_params(params), out, workers or None, show_progress=not quiet)
+    checked = load_params(params)
+    index = render_dataset(checked.data, checked.render, out, workers or None, show_progress=not quiet)
     typer.echo(f"{index['videos']} videos, {index['frames']} frames, {index['rejected_episodes']} "
                f"rejected episodes -> {out}")
 
@@ -32,7 +33,7 @@ def manifest(params: Path = ParamsOption, raw: Path = typer.Option(RAW_DIR, help
     """Build the Parquet manifests and the random/unseen splits."""
     from seepp.data.manifest import build_manifest
 
-    result = build_manifest(load_params(params), raw, out)
+    result = build_manifest(load_params(params).data, raw, out)
     write_json(metrics, result)
     typer.echo(f"{result['videos']} videos, {result['frames']} frames, {result['words']} words -> {out}")
 

@@ -43,7 +43,7 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
     from seepp.report.report import write_report
 
     params = load_params(PARAMS_FILE)
-    own = run_name(params.get("model"), params.get("split"), params.get("video", {}).get("mode", "keyframe"))
+    own = run_name(params.model, params.split, params.video.mode)
     runs = combinations(*(value.split(",") for value in (models, splits, modes)))
     if not profile:
         runs = [(name, arguments) for name, arguments in runs if name != own]
@@ -74,7 +74,7 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
     often its imagination-checked plans spelled the word in pybullet."""
     import json
 
-    from seepp.report.report import gather_runs, headline
+    from seepp.report.runs import gather_runs, headline
 
     rows = [headline(run) for run in gather_runs(Path.cwd(), comparable_only=not every)]
     if as_json:

@@ -83,18 +83,19 @@ def _start(word: str, seed: int | None, scene: str | None, image: Path | None, m
 
         return read_image_file(image), None
     if scene is not None:
-        from seepp.cli.use import scene_frames
         from seepp.sim.execute import scene_from_video
+        from seepp.video.data import video_frames
 
         video = video_row(scene, found(manifests, "--manifests"))
         if video["word"] != word:
             raise SeeppError(f"{scene}'s scene was laid out for {video['word']}, not {word}: its letters may not "
                              f"spell it; give --seed N for a fresh scene")
-        frames, _ = scene_frames(video, manifests, "keyframe")
-        return frames[0], scene_from_video(video)
-    from seepp.cli.use import fresh_scene
+        return video_frames(video, manifests, "keyframe")[0], scene_from_video(video)
+    from seepp.data.render import first_frame
+    from seepp.sim.scene import scene_for_seed
 
-    return fresh_scene(word, seed)
+    sampled = scene_for_seed(word, seed)
+    return first_frame(sampled), sampled
 
 
 def _write_gif(result, gif: Path) -> bool:

@@ -57,9 +57,10 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
         at_least(seed, 0, "--seed")
     _require_file(image, "--image")
     found(model, "--model")
+    from seepp.core.plans import is_valid, missing_letters
     from seepp.data.manifest import video_objects
-    from seepp.core.plans import is_valid
     from seepp.planner.decoding import Planner
+    from seepp.sim.scene import scene_for_seed
 
     objects, where = None, None
     if scene:
@@ -68,10 +69,9 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
     elif image:
         objects, where = list(_read_frame(image, found(ocr, "--ocr")).inventory), f"the scene in {image} (as the OCR reads it)"
     elif seed is not None:
-        objects, where = _sampled_objects(word, seed), f"the scene sampled from seed {seed}"
-    missing = [ch for ch in sorted(set(word))
-               if objects is not None and word.count(ch) > sum(o.letter == ch for o in objects)]
-    if missing:
+        objects = [p.obj for p in scene_for_seed(word, seed).placements]
+        where = f"the scene sampled from seed {seed}"
+    if objects is not None and (missing := missing_letters(word, objects)):
         raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
     note_small_models()
     planner = Planner(model)
@@ -107,8 +107,6 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
             manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (for --scene)"),
             tile: int = typer.Option(128, help="pixels per frame in the GIF (16 to 1024)")):
     """Plan a task with the trained planner, then imagine it with the trained video model."""
-    from seepp.core.grammar import parse_task
-
     task, word = task_of(task)
     if (scene is None) == (seed is None):
         raise SeeppError("give --scene VIDEO_ID or --seed N (a freshly rendered scene)")
@@ -120,39 +118,62 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     writable_file(out, "--out", ".gif")
     if frames is not None:
         writable_folder(frames, "--frames")
-    from PIL import Image
-
-    from seepp.data.viz import side_by_side_gif, step_captions
-    from seepp.planner.decoding import Planner
     from seepp.video.imagine import VideoPredictor
     from seepp.video.imagine import imagine as imagine_frames
 
     note_small_models()
     predictor = VideoPredictor(found(model, "--model"))
-    truth = None
-    if scene is not None:
-        video = video_row(scene, found(manifests, "--manifests"))
-        truth, objects = scene_frames(video, manifests, predictor.mode)
-        first = truth[0]
-        if parse_task(video["task"]) != word:
-            truth = None  # another word than the video's: no ground truth to show
-    else:
-        first, sampled = fresh_scene(word, seed)
-        objects = [p.obj for p in sampled.placements]
-    plan = None
-    if predictor.needs_plan:
-        missing = [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]
-        if missing:
-            raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
-        (plan,) = Planner(found(planner, "--planner")).plan(word, objects)
-        if plan is None:
-            raise SeeppError("the planner's output does not parse as a plan")
-        typer.echo("\n".join(action.text for action in plan))
-    else:
-        typer.echo(f"({predictor.kind} imagines without a plan)")
+    first, truth, objects = _start_of(word, scene, seed, manifests, predictor.mode)
+    plan = _plan_for(predictor, word, objects, planner)
     imagined = imagine_frames(predictor, first, task, plan, samples, sample_seed)
+    _write_imagined(imagined, truth, task, plan, predictor.kind, out, frames, tile)
+
+
+def _start_of(word: str, scene: str | None, seed: int | None, manifests: Path, mode: str):
+    """The first frame to imagine from, the video's own frames where there are some for this word, the objects."""
+    from seepp.core.grammar import parse_task
+    from seepp.data.manifest import video_objects
+
+    if scene is None:
+        from seepp.data.render import first_frame
+        from seepp.sim.scene import scene_for_seed
+
+        sampled = scene_for_seed(word, seed)
+        return first_frame(sampled), None, [p.obj for p in sampled.placements]
+    from seepp.video.data import video_frames
+
+    video = video_row(scene, found(manifests, "--manifests"))
+    truth = video_frames(video, manifests, mode)
+    # another word than the video's: no ground truth to show
+    return truth[0], truth if parse_task(video["task"]) == word else None, video_objects(video)
+
+
+def _plan_for(predictor, word: str, objects: list, planner: Path):
+    """The planner's plan for the word on these objects (None for a model that takes no plan), printed."""
+    from seepp.core.plans import missing_letters
+    from seepp.planner.decoding import Planner
+
+    if not predictor.needs_plan:
+        typer.echo(f"({predictor.kind} imagines without a plan)")
+        return None
+    if missing := missing_letters(word, objects):
+        raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
+    (plan,) = Planner(found(planner, "--planner")).plan(word, objects)
+    if plan is None:
+        raise SeeppError("the planner's output does not parse as a plan")
+    typer.echo("\n".join(action.text for action in plan))
+    return plan
+
+
+def _write_imagined(imagined, truth, task: str, plan, kind: str, out: Path, frames: Path | None, tile: int) -> None:
+    """The GIF (the ground truth beside the samples where it has as many frames), and the PNGs."""
+    from PIL import Image
+
+    from seepp.data.viz import side_by_side_gif, step_captions
+
+    samples = len(imagined)
     videos = ([truth] if truth is not None and len(truth) == imagined.shape[1] else []) + list(imagined)
-    labels = (["truth"] if len(videos) > samples else []) + [f"{predictor.kind} {k + 1}" for k in range(samples)]
+    labels = (["truth"] if len(videos) > samples else []) + [f"{kind} {k + 1}" for k in range(samples)]
     plan_texts = None if plan is None else [action.text for action in plan]
     side_by_side_gif(videos, labels, out, tile, captions=step_captions(task, plan_texts, imagined.shape[1]))
     if frames is not None:
@@ -162,47 +183,6 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     typer.echo(f"{out} ({imagined.shape[1]} frames, {samples} sample{'s' * (samples > 1)}"
                f"{', ground truth beside' if len(videos) > samples else ''})"
                + (f"; PNGs in {frames}" if frames is not None else ""))
-
-
-def scene_frames(video: dict, manifests: Path, mode: str):
-    """A dataset video's frames in the model's mode ([T, 64, 64, 3] uint8) and its objects."""
-    from seepp.data.manifest import read_frames, video_objects
-    from seepp.video.data import read_sequences
-
-    sequence = read_sequences(read_frames(manifests, video["video_id"]), [video], mode)
-    return sequence.frames[0].permute(0, 2, 3, 1).numpy(), video_objects(video)
-
-
-def sampled_scene(word: str, seed: int):
-    """A new scene for `word` from the dataset's scene sampler: the one `--seed N` names."""
-    import numpy as np
-
-    from seepp.core.grammar import COLORS
-    from seepp.sim.scene import sample_scene
-
-    return sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))
-
-
-def _sampled_objects(word: str, seed: int):
-    """The objects of the scene `--seed` names (`seepp imagine --seed` renders the same one)."""
-    return [p.obj for p in sampled_scene(word, seed).placements]
-
-
-def fresh_scene(word: str, seed: int):
-    """The scene `--seed` names, rendered: its first frame [64, 64, 3] and the scene."""
-    from PIL import Image
-
-    from seepp.data.frames import to_model_frame
-    from seepp.sim.world import World
-
-    sampled = sampled_scene(word, seed)
-    world = World(64)
-    try:
-        world.build(sampled.board, [(p.obj, p.pose) for p in sampled.placements])
-        image = world.render()
-    finally:
-        world.close()
-    return to_model_frame(Image.fromarray(image)), sampled
 
 
 def _require_file(path: Path | None, what: str) -> None:
@@ -260,9 +240,9 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
     spec, concepts = read_spec(found(encoder_dir, "--encoder")), None
     if spec["name"] == "onehot":
         from seepp.data.manifest import read_videos
-        from seepp.data.splits import split_name, train_test
+        from seepp.data.splits import train_test
 
-        train, _ = train_test(read_videos(manifests).to_pylist(), split_name(load_params(params)))
+        train, _ = train_test(read_videos(manifests).to_pylist(), load_params(params).split)
         concepts = training_concepts(train)
     encoder = load_encoder(spec, concepts)
     objects, texts = scene_objects_texts()

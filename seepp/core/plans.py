@@ -1,4 +1,5 @@
-"""Plan validity: whether a plan spells its word, and a plan grounded on a scene's own objects.
+"""Plan validity: whether a plan spells its word, a plan grounded on a scene's own objects, and whether a
+scene holds the word's letters at all.
 
 Symbolic (no simulator): the planner's evaluation, the loop's symbolic check and `seepp plan`
 all judge plans with these.
@@ -43,3 +44,8 @@ def ground(actions: list[Action], scene: list[Obj], by_color: bool) -> list[Acti
             return None
         grounded.append(Action(chosen[action.obj], action.slot, action.side, reference))
     return grounded
+
+
+def missing_letters(word: str, objects: list[Obj]) -> list[str]:
+    """The word's letters a scene holds too few of (in order): with any, no plan can spell the word there."""
+    return [ch for ch in sorted(set(word)) if word.count(ch) > sum(o.letter == ch for o in objects)]

@@ -122,9 +122,8 @@ def _frame_digest(frames: pa.Table, digest) -> None:
         digest.update(json.dumps(row, sort_keys=True).encode())
 
 
-def build_manifest(params: dict, raw_dir: Path, out_dir: Path) -> dict:
+def build_manifest(data: DataParams, raw_dir: Path, out_dir: Path) -> dict:
     """Write the manifests; return the dataset's metrics (metrics/data.json)."""
-    data = DataParams.from_params(params)
     raw_dir, out_dir = Path(raw_dir), Path(out_dir)
     index, pairs = _shard_paths(raw_dir)
     if index.get("unseen_letters") != list(data.unseen_letters):

@@ -195,10 +195,9 @@ def _check_shards(folder: Path, index: dict) -> None:
             raise SeeppError(f"render: {folder / name} changed after it was written; nothing replaced")
 
 
-def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show_progress: bool = True,
-                   jobs: list[VideoJob] | None = None) -> dict:
+def render_dataset(data: DataParams, render: RenderParams, out_dir: Path, workers: int | None = None,
+                   show_progress: bool = True, jobs: list[VideoJob] | None = None) -> dict:
     """Render every video the params plan (or only `jobs`) into `out_dir`."""
-    data, render = DataParams.from_params(params), RenderParams.from_params(params)
     jobs = plan_videos(data) if jobs is None else jobs
     shards = [jobs[i:i + render.videos_per_shard] for i in range(0, len(jobs), render.videos_per_shard)]
     workers = max(1, min(workers or default_workers(), len(shards)))
@@ -231,3 +230,16 @@ def render_dataset(params: dict, out_dir: Path, workers: int | None = None, show
         shutil.rmtree(out_dir, ignore_errors=True)
         os.replace(tmp, out_dir)
     return index
+
+
+def first_frame(scene) -> np.ndarray:
+    """A scene rendered before any action, as the models see it: [64, 64, 3] uint8."""
+    from seepp.data.frames import to_model_frame
+
+    world = World(64)
+    try:
+        world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+        image = world.render()
+    finally:
+        world.close()
+    return to_model_frame(Image.fromarray(image))

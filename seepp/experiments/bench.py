@@ -5,9 +5,10 @@ from __future__ import annotations
 import resource
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from seepp.core.params import DataParams, RenderParams
+from seepp.core.params import Params
 from seepp.data.render import plan_videos, render_dataset, render_video
 from seepp.sim.world import World
 
@@ -16,12 +17,12 @@ def _peak_mib() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
-def bench_render(params: dict, n_videos: int, workers: int) -> list[dict]:
+def bench_render(params: Params, n_videos: int, workers: int) -> list[dict]:
     """Videos/s and frames/s, keyframe-only and dense, in one process, each beside the limit
     the renderer sets: the same frames of the same scenes rendered with nothing else (no
     sampling, no IK, no board check). Then the render stage itself (PNG and Parquet
     included) on `workers` processes, the same videos keyframe-only."""
-    data, render = DataParams.from_params(params), RenderParams.from_params(params)
+    data, render = params.data, params.render
     jobs = plan_videos(data)[:n_videos]
     world = World(render.image_size)
     rows = []
@@ -45,9 +46,9 @@ def bench_render(params: dict, n_videos: int, workers: int) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         # shards small enough that every worker gets two
-        keyframes_only = {**params, "render": {**params.get("render", {}), "dense": False,
-                                               "videos_per_shard": max(1, n_videos // (2 * workers))}}
-        index = render_dataset(keyframes_only, Path(tmp) / "raw", workers=workers, show_progress=False, jobs=jobs)
+        keyframes_only = replace(render, dense=False, videos_per_shard=max(1, n_videos // (2 * workers)))
+        index = render_dataset(data, keyframes_only, Path(tmp) / "raw", workers=workers, show_progress=False,
+                               jobs=jobs)
         rows.append(_render_row(f"stage, {workers} workers", n_videos, index["frames"], time.perf_counter() - start,
                                 render.image_size, limit=None))
     return rows
@@ -89,13 +90,12 @@ def bench_ocr(model_dir, manifest_dir, n_frames: int) -> list[dict]:
     return rows
 
 
-def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dict]:
+def bench_train(params: Params, manifest_dir, steps: int, encoder_dir) -> list[dict]:
     """Training frames/s (forward + backward + Adam step) of each model at the params' sizes,
     on real keyframe batches; peak memory of the process so far (GPU: of the step)."""
     import torch
 
     from seepp.core.errors import SeeppError
-    from seepp.core.params import VideoParams
     from seepp.core.registry import MODELS
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
@@ -104,10 +104,10 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
     from seepp.video.conditioning import Conditioner
     from seepp.video.data import read_sequences, to_float
     from seepp.video.model import build_model, parameter_count
-    from seepp.video.train import CopySupervision, StepVectors, model_config
+    from seepp.video.inputs import CopySupervision, StepVectors, model_config
 
     train, _ = train_test(read_videos(manifest_dir).to_pylist(), "random")
-    base = VideoParams.from_params({**params, "model": "svg_lp"})
+    base = replace(params.video, model="svg_lp")
     data = read_sequences(read_frames(manifest_dir), train[:base.batch_size], base.mode)
     where = device()
     rows = []
@@ -119,7 +119,7 @@ def bench_train(params: dict, manifest_dir, steps: int, encoder_dir) -> list[dic
             rows.append({"model": kind, "parameters": f"n/a: {error}"[:60], "batch": "", "frames": "",
                          "seconds": "", "frames_per_s": "", "peak_mib": ""})
             continue
-        video = VideoParams.from_params({**params, "model": kind})
+        video = replace(params.video, model=kind)
         model = build_model(model_config(video, conditioner)).to(where).train()
         optimizer = adamw(model.parameters(), video.learning_rate, betas=(video.beta1, 0.999))
         videos = torch.arange(len(data))

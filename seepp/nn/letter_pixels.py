@@ -60,10 +60,10 @@ def letter_mask(frame: torch.Tensor, source: torch.Tensor,
     unlike = color_distance(frame, table)
     test = (unlike - INK_DISTANCE) / INK_SOFTNESS
     ink = torch.sigmoid(test if correction is None else test + correction(window)) * window
-    held = ink * disc(source, size, SEED)
+    lifted = ink * disc(source, size, SEED)
     for _ in range(GROW):
-        held = torch.minimum(dilate(held), ink)
-    return held, table
+        lifted = torch.minimum(dilate(lifted), ink)
+    return lifted, table
 
 
 def move_pixels(image: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:

@@ -1,5 +1,5 @@
 """What the training loops share: where they run, their learning-rate schedule, the convolutions'
-memory layout, and reading back what they wrote."""
+memory layout, and writing and reading back their checkpoints."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from seepp.core.errors import SeeppError
+from seepp.core.files import atomic_path
 
 
 def device() -> torch.device:
@@ -21,6 +22,14 @@ def warmup_cosine(optimizer: torch.optim.Optimizer, total_steps: int) -> torch.o
     warmup = max(1, total_steps // 20)
     return torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * s / total_steps)))
+
+
+def save_checkpoint(state, path: Path) -> None:
+    """torch.save, whole or not at all: killed mid-write, the old file (or none) stays, never half of one.
+    Through a file object, since given a path torch names the archive inside after the (temp) file and
+    the bytes would differ run to run."""
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as file:
+        torch.save(state, file)
 
 
 def load_checkpoint(path: Path, fix: str, keys: tuple[str, ...] = ()) -> dict:

@@ -24,12 +24,11 @@ from torch import nn
 from torch.nn import functional as F
 
 from seepp.core.errors import SeeppError
-from seepp.core.files import atomic_path
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS, Obj
 from seepp.core.paths import OCR_DIR
 from seepp.data.frames import MODEL_SIZE
 from seepp.nn.crops import crops_at, images_to_tensor
-from seepp.nn.training import channels_last, load_checkpoint, load_weights
+from seepp.nn.training import channels_last, load_checkpoint, load_weights, save_checkpoint
 from seepp.sim.scene import SCENE_LETTERS
 
 EMPTY_LETTER, EMPTY_COLOR = len(LETTERS), len(COLORS)  # the classes that mean "no letter here"
@@ -179,10 +178,7 @@ def read(net: OcrNet, images: torch.Tensor) -> list[Reading]:
 def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:
     model_dir.mkdir(parents=True, exist_ok=True)
     path = model_dir / CHECKPOINT
-    # killed mid-write, the old file (or none) stays, never half of one; through a file object, since given a
-    # path torch names the archive inside after the (temp) file and the bytes would differ run to run
-    with atomic_path(path) as tmp, open(tmp, "wb") as file:
-        torch.save({"config": net.config, "state_dict": net.state_dict(), **extra}, file)
+    save_checkpoint({"config": net.config, "state_dict": net.state_dict(), **extra}, path)
     return path
 
 

@@ -41,7 +41,7 @@ def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
             valid[i, k] = True
         if data.keyframe[i]:  # every letter's centre, on the board or off it
             for row, col in centres[i][valid[i] & (letters[i] != ocr_model.EMPTY_LETTER)].tolist():
-                heat[i, *ocr_model.heat_cell(row, col)] = 1
+                heat[(i, *ocr_model.heat_cell(row, col))] = 1
     return {"letters": letters, "colors": colors, "centres": centres, "glyph_valid": valid, "heat": heat,
             "heat_valid": torch.as_tensor(data.keyframe), "where": where_targets(centres[:, :N_SLOTS])}
 

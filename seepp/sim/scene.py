@@ -13,7 +13,7 @@ from shapely.affinity import affine_transform, rotate, translate
 from shapely.geometry import box
 
 from seepp.core.errors import SeeppError
-from seepp.core.grammar import LETTERS, WORD_LENGTH, Obj
+from seepp.core.grammar import COLORS, LETTERS, WORD_LENGTH, Obj
 from seepp.sim.glyphs import glyph_outline
 from seepp.sim.geometry import (
     BOARD_CENTER,
@@ -127,3 +127,9 @@ def _scatter(objects: list[Obj], board: Pose2D, rng: np.random.Generator) -> tup
         if len(placements) == len(objects):
             return tuple(placements)
     raise SeeppError("could not lay out the letters without overlap")
+
+
+def scene_for_seed(word: str, seed: int) -> Scene:
+    """A new scene for `word` from the dataset's sampler, any letter allowed: the one `--seed N` names
+    (`seepp plan`, `imagine` and `spell` agree on it)."""
+    return sample_scene(word, COLORS, frozenset(), np.random.default_rng(seed))

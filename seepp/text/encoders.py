@@ -26,6 +26,7 @@ from seepp.core.errors import SeeppError
 from seepp.core.files import atomic_path, file_sha256
 from seepp.core.paths import SPEC_FILE, TEXT_ENCODER_DIR
 from seepp.core.registry import ENCODERS
+from seepp.nn.training import save_checkpoint
 
 CACHE_DIR = Path(os.environ.get("SEEPP_CACHE", Path.home() / ".cache" / "seepp")) / "text_embeddings"
 # See-PP's own small CLIP, pretrained in the pipeline on rendered glyphs and captions.
@@ -77,9 +78,8 @@ class TextEncoder:
                 # so a warm cache and a cold one would feed a model different vectors
                 cache.update((text, self._encode([text])[0].float().cpu()) for text in missing)
             if self.cache_dir is not None:
-                with atomic_path(self._cache_file()) as tmp:
-                    torch.save({"identity": self.identity, "texts": list(cache),
-                                "vectors": torch.stack(list(cache.values()))}, tmp)
+                save_checkpoint({"identity": self.identity, "texts": list(cache),
+                                 "vectors": torch.stack(list(cache.values()))}, self._cache_file())
         if not texts:
             return torch.zeros(0, self.dim)
         return torch.stack([cache[t] for t in texts])

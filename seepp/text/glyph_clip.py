@@ -19,7 +19,6 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw, ImageFilter, ImageFont
 
-from seepp.core.files import atomic_path
 from seepp.core.grammar import COLORS, LETTERS, Obj
 from seepp.core.palette import BOARD_RGBA, RGB, SLOT_LINE_RGBA, TABLE_RGBA
 from seepp.core.params import GlyphClipParams
@@ -192,9 +191,7 @@ def pretrain_glyph_clip(params: GlyphClipParams, out_dir: Path, run=None, show_p
             if run is not None:
                 run.log_step(step, loss=losses[-1], lr=schedule.get_last_lr()[0])
             advance()
-    # a file object: given a path, torch names the archive inside after the (temp) file: bytes differing per run
-    with atomic_path(out_dir / GLYPH_CLIP_FILE) as tmp, open(tmp, "wb") as file:
-        torch.save(model.cpu().state_dict(), file)
+    training.save_checkpoint(model.cpu().state_dict(), out_dir / GLYPH_CLIP_FILE)
     tail = max(1, params.steps // 10)
     return {"steps": params.steps, "batch_size": params.batch_size,
             "distinct_images": params.pool_size + params.steps * params.refresh,

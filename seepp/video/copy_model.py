@@ -44,206 +44,54 @@ Imagining uses only the frame and the instruction: the finders' answers drive th
 from __future__ import annotations
 
 import math
-from functools import cache
+from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
-from seepp.data.frames import MODEL_SIZE
-from seepp.nn.crops import CROP, crops_at  # the glyph reader's view (a board letter is about 9 px tall)
-from seepp.nn.letter_pixels import DISC, INK_DISTANCE, SEED, color_distance, disc, letter_mask, move_pixels
-from seepp.nn.training import channels_last
+from seepp.core.grammar import COLORS, N_SLOTS
+from seepp.nn.crops import crops_at  # the glyph reader's view (a board letter is about 9 px tall)
+from seepp.nn.letter_pixels import DISC, letter_mask, move_pixels
 from seepp.video.concepts import ConceptSlots
-from seepp.video.glyph_prior import SCENE_FONT, SPRITE, letter_pixels, sprite
+from seepp.video.copy_parts import (
+    ANGLE_BINS,
+    ANGLE_VIEWS,
+    CELL,
+    PROPOSALS,
+    READ_JITTER,
+    READ_SHARE,
+    TURN_MARGIN,
+    Reader,
+    Trunk,
+    angle_of,
+    angle_targets,
+    conv_block,
+    coordinates,
+    crop,
+    feature_cell_centres,
+    foreign_ink,
+    letter_templates,
+    nearest_cell,
+    soft_cell_target,
+    template_fit,
+    wrap,
+)
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState
 
-CELL = 2  # pixels per feature-map cell (64 px frames, 32x32 cells)
-PROPOSALS = 8  # letters found per frame (6 in a scene)
-READ_SHARE = 0.5  # of the letters in a training batch, those the reader is taught on
-ANGLE_BINS = 36  # the reader's angles, 10 degrees apart: a distribution, so an N (the same turned by
-# 180 degrees) can say both
-ANGLE_VIEWS = 12  # crops a letter's angle is read from, turned 30 degrees apart: with 4 quarter turns a J or
-# a Q still came out turned by half a turn (25 of 8124 test letters, against 13 with 12 views)
-TURN_MARGIN = 0.02  # soft IoU by which the named letter's font template must fit its ink better turned
-# by a quarter, half or three quarters of a turn to overrule the reader's angle: a Q's tail is worth 0.045.
-# A letter that reads the same turned (H, I, N, O, S, X, Z by half a turn) may turn, and looks the same
-TEMPLATE_SHIFTS = (-1.0, -0.5, 0.0, 0.5, 1.0)  # pixels, each axis: how far the finder's point may be off centre
-FOREIGN_INK, FOREIGN_SOFTNESS = 0.2, 0.01  # RGB distance from every mix of a letter's ink and the table's
-# colors that is another letter's, and how sharp the cut. A letter's own shading strays up to 0.18 (1 pixel
-# in 100 on the test scenes), a touching neighbour of a color far from it lies some 0.4 off, while yellow
-# and orange, red and orange, blue and purple are not told apart. Along the test videos' true plans, 0.2
-# left 8 imagined boards wrong, a cut at 0.05 or 0.12 10 to 19 (the letters' own shading cut), and the
-# color test alone 15
-SURE_INK = INK_DISTANCE + 0.1  # RGB distance from the table's color past which a pixel surely is ink
-READ_JITTER = 1.5  # pixels: the reader learns from crops this far off each letter's centre, as far as the
-# finder's point may be (1.4 px for 1 letter in 100 on the test scenes)
-_READ = len(LETTERS) + len(COLORS) + ANGLE_BINS
+@dataclass(frozen=True)
+class Seen:
+    """What `CopyModel.see` finds in N frames, per feature cell (cells flattened: size x size of them)."""
 
-
-def _conv(c_in: int, c_out: int, stride: int = 1) -> nn.Sequential:
-    # BatchNorm: without it the glyph reader sat at chance for its first hundreds of steps
-    return nn.Sequential(nn.Conv2d(c_in, c_out, 4 if stride == 2 else 3, stride, 1, bias=False), nn.BatchNorm2d(c_out),
-                         nn.LeakyReLU(0.2, inplace=True))
-
-
-def coordinates(batch: int, size: int, device) -> torch.Tensor:
-    """[batch, 2, size, size]: row and column, -1..1."""
-    axis = torch.linspace(-1, 1, size, device=device)
-    return torch.stack(torch.meshgrid(axis, axis, indexing="ij"))[None].expand(batch, -1, -1, -1)
-
-
-class Trunk(nn.Module):
-    """[B, 3, 64, 64] -> [B, 2w, 32, 32]: a U-Net down to 8x8, so every cell sees the whole board."""
-
-    def __init__(self, w: int):
-        super().__init__()
-        self.stem = nn.Sequential(_conv(5, w), _conv(w, w))
-        self.down1 = nn.Sequential(_conv(w, 2 * w, 2), _conv(2 * w, 2 * w))  # 32
-        self.down2 = nn.Sequential(_conv(2 * w, 4 * w, 2), _conv(4 * w, 4 * w))  # 16
-        self.down3 = nn.Sequential(_conv(4 * w, 4 * w, 2), _conv(4 * w, 4 * w))  # 8
-        self.up2 = _conv(8 * w, 4 * w)
-        self.up1 = _conv(6 * w, 2 * w)
-        self.out_dim = 2 * w
-
-    def forward(self, frame: torch.Tensor) -> torch.Tensor:
-        position = coordinates(frame.shape[0], frame.shape[-1], frame.device)
-        x = self.stem(channels_last(torch.cat([frame - 0.5, position], 1)))
-        d1 = self.down1(x)
-        d2 = self.down2(d1)
-        d3 = self.down3(d2)
-        u2 = self.up2(torch.cat([F.interpolate(d3, scale_factor=2.0), d2], 1))
-        return self.up1(torch.cat([F.interpolate(u2, scale_factor=2.0), d1], 1))
-
-
-class Reader(nn.Module):
-    """[Q, 3, 16, 16] crops -> letter, color and angle-bin log-probabilities."""
-
-    def __init__(self, w: int):
-        super().__init__()
-        self.net = nn.Sequential(_conv(3, 2 * w), _conv(2 * w, 2 * w), nn.MaxPool2d(2), _conv(2 * w, 4 * w),
-                                 _conv(4 * w, 4 * w), nn.MaxPool2d(2), _conv(4 * w, 4 * w), nn.Flatten(),
-                                 nn.Linear(4 * w * 16, 128), nn.LeakyReLU(0.2, inplace=True), nn.Linear(128, _READ))
-
-    def forward(self, crops: torch.Tensor) -> dict[str, torch.Tensor]:
-        out = self.net(channels_last(crops - 0.5))
-        letters = len(LETTERS) + len(COLORS)
-        return {"letter": F.log_softmax(out[:, :len(LETTERS)], 1), "color": F.log_softmax(out[:, len(LETTERS):letters], 1),
-                "angle": F.log_softmax(out[:, letters:], 1)}
-
-
-def crop(frames: torch.Tensor, centres: torch.Tensor, turn: torch.Tensor) -> torch.Tensor:
-    """frames [Q, C, 64, 64] -> [Q, C, CROP, CROP] around centres [Q, 2], the view turned by `turn`:
-    a letter lying at angle a shows at a - turn."""
-    return crops_at(frames, centres[:, None], -turn[:, None])
-
-
-@cache
-def letter_templates() -> torch.Tensor:
-    """[26, CROP, CROP]: each letter upright in the scene's font, as `crop` shows a letter at its
-    centre in a frame (alpha 0..1)."""
-    centre = MODEL_SIZE // 2
-    low, high = centre - SPRITE // 2, centre + SPRITE // 2 + 1  # the sprite centred on pixel `centre`
-    frames = torch.zeros(len(LETTERS), 1, MODEL_SIZE, MODEL_SIZE)
-    for i, letter in enumerate(LETTERS):
-        frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, SCENE_FONT, letter_pixels(MODEL_SIZE), 0.0))
-    return crop(frames, torch.full((len(LETTERS), 2), float(centre)), torch.zeros(len(LETTERS)))[:, 0]
-
-
-def template_fit(held: torch.Tensor, points: torch.Tensor, turn: torch.Tensor, templates: torch.Tensor) -> torch.Tensor:
-    """[Q]: how well the mask `held` [Q, 1, H, W], viewed around `points` [Q, 2] turned by `turn` [Q],
-    matches `templates` [Q, CROP, CROP] (soft IoU), at the best of TEMPLATE_SHIFTS."""
-    fits = []
-    for dy in TEMPLATE_SHIFTS:
-        for dx in TEMPLATE_SHIFTS:
-            view = crop(held, points + torch.tensor([dy, dx], device=points.device), turn)[:, 0]
-            overlap = torch.minimum(view, templates).sum((1, 2))
-            fits.append(overlap / torch.maximum(view, templates).sum((1, 2)).clamp(min=1e-6))
-    return torch.stack(fits).amax(0)
-
-
-def foreign_ink(frame: torch.Tensor, source: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
-    """[N, 1, H, W] logits against pixels of another letter's color: how far each pixel lies from
-    every mix of the letter's own ink color (the median of the sure ink at its middle) and the
-    table's color `table` [N, 3] at any shading (a + b with a, b >= 0 of the two), beyond
-    FOREIGN_INK. A neighbour of another color lies off it, so a letter touching one is lifted
-    alone (the color test alone took an L's blue neighbour with it, and left the L in pieces).
-    Not the plane the two colors span: yellow lies on blue's and the table's. No sure ink at the
-    middle: nothing against."""
-    n, _, height, width = frame.shape
-    unlike = color_distance(frame, table)
-    sure = (disc(source, width, SEED) > 0.5) & (unlike > SURE_INK)
-    ink = torch.where(sure, frame, torch.nan).flatten(2).nanmedian(2).values  # [N, 3]
-    colors = torch.stack([ink, table], 2)  # [N, 3, 2]
-    pixels = frame.flatten(2)  # [N, 3, P]
-    gram = colors.transpose(1, 2) @ colors + 1e-6 * torch.eye(2, device=frame.device)
-    weights = torch.linalg.solve(gram, colors.transpose(1, 2) @ pixels)  # [N, 2, P]: the nearest mix
-
-    def along(color: torch.Tensor) -> torch.Tensor:  # the nearest point on one color's ray
-        return color[:, :, None] * ((color[:, :, None] * pixels).sum(1, keepdim=True)
-                                    / (color * color).sum(1)[:, None, None]).clamp(min=0)
-
-    nearest = torch.where((weights >= 0).all(1, keepdim=True), colors @ weights,
-                          torch.where(weights[:, :1] < 0, along(table), along(ink)))
-    off = color_distance(pixels, nearest).view(n, 1, height, width)
-    return torch.nan_to_num((off - FOREIGN_INK).clamp(min=0) / FOREIGN_SOFTNESS, nan=0.0)
-
-
-def _bin_centres(device) -> torch.Tensor:
-    return torch.arange(ANGLE_BINS, device=device) * (2 * math.pi / ANGLE_BINS) - math.pi
-
-
-def angle_of(log_probs: torch.Tensor) -> torch.Tensor:
-    """The reader's angle bins -> a reading direction: the likeliest bin, refined by the circular
-    mean over it and its neighbours."""
-    best = log_probs.argmax(1)
-    around = (best[:, None] + torch.arange(-1, 2, device=best.device)) % ANGLE_BINS
-    weights = log_probs.gather(1, around).exp()
-    angles = _bin_centres(log_probs.device)[around]
-    return torch.atan2((weights * angles.sin()).sum(1), (weights * angles.cos()).sum(1))
-
-
-def angle_targets(angle: torch.Tensor) -> torch.Tensor:
-    """[Q] angles -> [Q, ANGLE_BINS]: split between the two nearest bins."""
-    position = torch.remainder(angle + math.pi, 2 * math.pi) / (2 * math.pi / ANGLE_BINS)
-    low = position.floor().long() % ANGLE_BINS
-    frac = position - position.floor()
-    target = torch.zeros(len(angle), ANGLE_BINS, device=angle.device)
-    target.scatter_add_(1, low[:, None], (1 - frac)[:, None])
-    target.scatter_add_(1, ((low + 1) % ANGLE_BINS)[:, None], frac[:, None])
-    return target
-
-
-def cell_centres(size: int, device) -> torch.Tensor:
-    """[size * size, 2]: each cell's centre in pixel-index coordinates (row, col)."""
-    axis = torch.arange(size, device=device, dtype=torch.float32) * CELL + (CELL - 1) / 2
-    return torch.stack(torch.meshgrid(axis, axis, indexing="ij"), -1).view(-1, 2)
-
-
-def soft_cell_target(points: torch.Tensor, size: int) -> torch.Tensor:
-    """points [..., 2] (pixels) -> [..., size * size]: bilinear weights over the 4 nearest cells,
-    so a finder trained on it can say where between cells a point lies."""
-    grid = ((points - (CELL - 1) / 2) / CELL).clamp(0, size - 1 - 1e-4)
-    low = grid.floor()
-    frac = grid - low
-    target = torch.zeros(*points.shape[:-1], size * size, device=points.device)
-    for dr in (0, 1):
-        for dc in (0, 1):
-            weight = (frac[..., 0] if dr else 1 - frac[..., 0]) * (frac[..., 1] if dc else 1 - frac[..., 1])
-            index = ((low[..., 0] + dr).clamp(max=size - 1) * size + (low[..., 1] + dc).clamp(max=size - 1)).long()
-            target.scatter_add_(-1, index[..., None], weight[..., None])
-    return target
-
-
-def nearest_cell(points: torch.Tensor, size: int) -> torch.Tensor:
-    cell = ((points - (CELL - 1) / 2) / CELL).round().clamp(0, size - 1).long()
-    return cell[..., 0] * size + cell[..., 1]
-
-
-def wrap(angle: torch.Tensor) -> torch.Tensor:
-    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+    frames: torch.Tensor  # [N, 3, 64, 64]
+    features: torch.Tensor  # [N, width, cells]
+    size: int  # cells a side
+    objectness: torch.Tensor  # [N, cells]: a letter is centred here
+    offset: torch.Tensor  # [N, 2, cells]: where in the cell
+    slot: torch.Tensor  # [N, 4, cells]: each board slot is here
+    slot_offset: torch.Tensor  # [N, 4, 2, cells]
+    whole: torch.Tensor  # [N, width]: the frame pooled, for the relation head
 
 
 class CopyModel(nn.Module):
@@ -257,7 +105,7 @@ class CopyModel(nn.Module):
         self.reader = Reader(c.nf)
         self.query = nn.Linear(c.vector_dim, width, bias=False)  # a phrase's embedding as a cell query
         self.relation = nn.Sequential(nn.Linear(c.vector_dim, 64), nn.LeakyReLU(0.2), nn.Linear(64, len(RELATIONS)))
-        self.mask = nn.Sequential(_conv(3 + 1 + 2, 16), _conv(16, 16), nn.Conv2d(16, 1, 3, 1, 1))
+        self.mask = nn.Sequential(conv_block(3 + 1 + 2, 16), conv_block(16, 16), nn.Conv2d(16, 1, 3, 1, 1))
         nn.init.zeros_(self.mask[-1].weight)  # starts as the color-distance mask alone
         nn.init.zeros_(self.mask[-1].bias)
         self.pool = nn.Linear(width, c.g_dim)
@@ -265,49 +113,48 @@ class CopyModel(nn.Module):
         self.prior = nn.Linear(c.g_dim + self.concepts.out_dim, 2 * c.z_dim)
         self.posterior = nn.Linear(2 * c.g_dim, 2 * c.z_dim)
         # local: what a copy leaves wrong is within a few pixels of the letter's old and new place
-        self.fill_in = nn.Sequential(_conv(8 + c.z_dim, c.nf), _conv(c.nf, c.nf))
+        self.fill_in = nn.Sequential(conv_block(8 + c.z_dim, c.nf), conv_block(c.nf, c.nf))
         self.fill_out = nn.Conv2d(c.nf, 3, 3, 1, 1)
         nn.init.zeros_(self.fill_out.weight)  # starts as the copy itself
         nn.init.zeros_(self.fill_out.bias)
 
     # --- seeing -------------------------------------------------------------------------
-    def see(self, frames: torch.Tensor) -> dict[str, torch.Tensor]:
+    def see(self, frames: torch.Tensor) -> Seen:
         """[N, 3, 64, 64] -> the feature map and the cell heads, cells flattened."""
         features = self.trunk(frames)
         n, width, size, _ = features.shape
         heads = self.heads(torch.cat([features, coordinates(n, size, frames.device)], 1)).flatten(2)
-        return {"frames": frames, "features": features.flatten(2), "size": size, "objectness": heads[:, 0],
-                "offset": heads[:, 1:3], "slot": heads[:, 3:3 + N_SLOTS],
-                "slot_offset": heads[:, 3 + N_SLOTS:].view(n, N_SLOTS, 2, -1), "global": self.pool(features.mean((2, 3)))}
+        return Seen(frames, features.flatten(2), size, heads[:, 0], heads[:, 1:3], heads[:, 3:3 + N_SLOTS],
+                    heads[:, 3 + N_SLOTS:].view(n, N_SLOTS, 2, -1), self.pool(features.mean((2, 3))))
 
-    def cell_scores(self, seen: dict, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    def cell_scores(self, seen: Seen, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
         """[Q, cells]: objectness plus how well each cell of frame `which` [Q] matches the
         phrase embedding `vector` [Q, D]."""
-        features = seen["features"][which]
+        features = seen.features[which]
         text = torch.einsum("qwc,qw->qc", features, self.query(vector)) / math.sqrt(features.shape[1])
-        return seen["objectness"][which] + text
+        return seen.objectness[which] + text
 
-    def _point(self, seen: dict, which: torch.Tensor, cell: torch.Tensor, slot: int | None = None) -> torch.Tensor:
+    def _point(self, seen: Seen, which: torch.Tensor, cell: torch.Tensor, slot: int | None = None) -> torch.Tensor:
         """Pixel position of `cell` [Q] of frame `which` [Q], with its offset (a letter's, or slot `slot`'s)."""
-        offsets = seen["offset"][which] if slot is None else seen["slot_offset"][which, slot]
-        return cell_centres(seen["size"], cell.device)[cell] + offsets.gather(2, cell[:, None, None].expand(-1, 2, 1))[..., 0]
+        offsets = seen.offset[which] if slot is None else seen.slot_offset[which, slot]
+        return feature_cell_centres(seen.size, cell.device)[cell] + offsets.gather(2, cell[:, None, None].expand(-1, 2, 1))[..., 0]
 
-    def slots(self, seen: dict) -> torch.Tensor:
+    def slots(self, seen: Seen) -> torch.Tensor:
         """[N, 4, 2]: each slot's centre, as the slot heads see it."""
-        n = seen["slot"].shape[0]
-        which = torch.arange(n, device=seen["slot"].device)
-        return torch.stack([self._point(seen, which, seen["slot"][:, k].argmax(1), k) for k in range(N_SLOTS)], 1)
+        n = seen.slot.shape[0]
+        which = torch.arange(n, device=seen.slot.device)
+        return torch.stack([self._point(seen, which, seen.slot[:, k].argmax(1), k) for k in range(N_SLOTS)], 1)
 
-    def candidates(self, seen: dict, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+    def candidates(self, seen: Seen, which: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
         """[Q, PROPOSALS] cells: the peaks of the finder's scores for the phrase (what its loss trains),
         one cell per peak, for the reader to choose among."""
-        size = seen["size"]
+        size = seen.size
         scores = self.cell_scores(seen, which, vector)
         grid = scores.view(-1, 1, size, size)
         peaks = (grid == F.max_pool2d(grid, 3, 1, 1)).flatten(1)
         return torch.where(peaks, scores, -math.inf).topk(PROPOSALS, 1).indices
 
-    def best_match(self, seen: dict, which: torch.Tensor, cells: torch.Tensor, glyphs: torch.Tensor,
+    def best_match(self, seen: Seen, which: torch.Tensor, cells: torch.Tensor, glyphs: torch.Tensor,
                    vector: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Among candidate cells [Q, K] of frame `which` [Q], the one that best holds the letter
         and color `glyphs` [Q, 2] names (its phrase embedding `vector` [Q, D]): (index into K,
@@ -316,7 +163,7 @@ class CopyModel(nn.Module):
         scores = self.cell_scores(seen, which, vector).gather(1, cells)
         flat_which = which[:, None].expand(-1, k).flatten()
         points = self._point(seen, flat_which, cells.flatten())
-        read = self.read_views(seen["frames"][flat_which], points)
+        read = self.read_views(seen.frames[flat_which], points)
         letter = read["letter"].view(q, k, -1).gather(2, glyphs[:, None, :1].clamp(min=0).expand(-1, k, 1))[..., 0]
         color = read["color"].view(q, k, -1).gather(2, glyphs[:, None, 1:].clamp(min=0).expand(-1, k, 1))[..., 0]
         best = (scores + letter + color).argmax(1)
@@ -349,9 +196,9 @@ class CopyModel(nn.Module):
         letter's orientation from the scenes, and a rare one's poorly (a J or a Q came out turned
         by half a turn, an L by a quarter); the template knows every letter's shape, and a letter
         that reads the same turned fits both alike and keeps its angle."""
-        held, _ = self.letter_mask(frames, points)
+        lifted, _ = self.letter_mask(frames, points)
         templates = letter_templates().to(frames.device)[letters]
-        fits = torch.stack([template_fit(held, points, angle + k * math.pi / 2, templates) for k in range(4)], 1)
+        fits = torch.stack([template_fit(lifted, points, angle + k * math.pi / 2, templates) for k in range(4)], 1)
         best = fits[:, 1:].argmax(1) + 1
         better = fits.gather(1, best[:, None])[:, 0] > fits[:, 0] + TURN_MARGIN
         return torch.where(better, wrap(angle + best * math.pi / 2), angle)
@@ -375,15 +222,15 @@ class CopyModel(nn.Module):
     def composite(self, frame: torch.Tensor, source: torch.Tensor, target: torch.Tensor, turn: torch.Tensor):
         """The letter around `source` moved to `target`, turned by `turn`; its place filled with
         the table's color around it. -> (composite, source mask, target mask)."""
-        held, table = self.letter_mask(frame, source)
-        emptied = frame * (1 - held) + table[:, :, None, None] * held
-        moved = move_pixels(torch.cat([frame * held, held], 1), source, target, turn)
+        lifted, table = self.letter_mask(frame, source)
+        emptied = frame * (1 - lifted) + table[:, :, None, None] * lifted
+        moved = move_pixels(torch.cat([frame * lifted, lifted], 1), source, target, turn)
         placed = moved[:, 3:]
-        return emptied * (1 - placed) + moved[:, :3], held, placed
+        return emptied * (1 - placed) + moved[:, :3], lifted, placed
 
-    def fill(self, composite, frame, held, placed, z) -> torch.Tensor:
+    def fill(self, composite, frame, lifted, placed, z) -> torch.Tensor:
         size = frame.shape[-1]
-        x = self.fill_in(torch.cat([composite, frame, held, placed, z[:, :, None, None].expand(-1, -1, size, size)], 1))
+        x = self.fill_in(torch.cat([composite, frame, lifted, placed, z[:, :, None, None].expand(-1, -1, size, size)], 1))
         return (composite + self.fill_out(x)).clamp(0, 1)
 
     def _gaussian(self, layer: nn.Linear, x: torch.Tensor, generator):
@@ -399,7 +246,7 @@ class CopyModel(nn.Module):
         object's phrase embedding, letter-major."""
         batch, steps = frames.shape[0], frames.shape[1] - 1
         seen = self.see(frames.flatten(0, 1))
-        size, device = seen["size"], frames.device
+        size, device = seen.size, frames.device
 
         # every letter of every keyframe: where it is (the finder), what it is and how it lies (the reader)
         objects = state.objects.to(device).flatten(0, 1)  # [B*T, m, 5]
@@ -410,7 +257,7 @@ class CopyModel(nn.Module):
         logits = self.cell_scores(seen, which, object_vectors.to(device)[letter * len(COLORS) + color])
         find_loss = -(soft_cell_target(obj[:, :2], size) * F.log_softmax(logits, 1)).sum(1).mean()
         cell = nearest_cell(obj[:, :2], size)
-        offset_loss = F.mse_loss(seen["offset"][which, :, cell], obj[:, :2] - cell_centres(size, device)[cell])
+        offset_loss = F.mse_loss(seen.offset[which, :, cell], obj[:, :2] - feature_cell_centres(size, device)[cell])
         # the reader sees half the letters (a random half: it costs as much as the trunk), each from
         # where the finder might put it, upright or turned
         read_some = torch.rand(len(obj), generator=generator, device=device) < READ_SHARE
@@ -419,16 +266,16 @@ class CopyModel(nn.Module):
         turn = torch.where(torch.rand(len(seen_obj), generator=generator, device=device) < 0.5,
                            (torch.rand(len(seen_obj), generator=generator, device=device) * 2 - 1) * math.pi,
                            torch.zeros(len(seen_obj), device=device))
-        read = self.reader(crop(seen["frames"][seen_which], seen_obj[:, :2] + jitter, turn))
+        read = self.reader(crop(seen.frames[seen_which], seen_obj[:, :2] + jitter, turn))
         read_loss = -(read["letter"].gather(1, seen_obj[:, 3:4].long())
                       + read["color"].gather(1, seen_obj[:, 4:5].long())).mean()
         angle_loss = -(angle_targets(wrap(seen_obj[:, 2] - turn)) * read["angle"]).sum(1).mean()
 
         slots = state.slots.to(device)[:, None].expand(-1, steps + 1, -1, -1).flatten(0, 1)  # [B*T, 4, 2]
-        slot_loss = -(soft_cell_target(slots, size) * F.log_softmax(seen["slot"], 2)).sum(2).mean()
+        slot_loss = -(soft_cell_target(slots, size) * F.log_softmax(seen.slot, 2)).sum(2).mean()
         slot_cell = nearest_cell(slots, size)  # [B*T, 4]
-        slot_offsets = seen["slot_offset"].gather(3, slot_cell[:, :, None, None].expand(-1, -1, 2, 1))[..., 0]
-        offset_loss = offset_loss + F.mse_loss(slot_offsets, slots - cell_centres(size, device)[slot_cell])
+        slot_offsets = seen.slot_offset.gather(3, slot_cell[:, :, None, None].expand(-1, -1, 2, 1))[..., 0]
+        offset_loss = offset_loss + F.mse_loss(slot_offsets, slots - feature_cell_centres(size, device)[slot_cell])
 
         step_info = state.steps.to(device).flatten(0, 1)  # [B*(T-1), 4]
         step_vectors = vectors.flatten(0, 1)
@@ -441,12 +288,12 @@ class CopyModel(nn.Module):
         moved = state.objects.to(device)[:, :steps].flatten(0, 1)[rows, step_info[:, 0]]
         board_angle = state.board_angle.to(device)[:, None].expand(-1, steps).flatten()
         target = state.slots.to(device)[:, None].expand(-1, steps, -1, -1).flatten(0, 1)[rows, step_info[:, 1]]
-        composite, held, placed = self.composite(previous, moved[:, :2], target, wrap(board_angle - moved[:, 2]))
-        g_before, g_after = seen["global"][before], seen["global"][before + 1]
+        composite, lifted, placed = self.composite(previous, moved[:, :2], target, wrap(board_angle - moved[:, 2]))
+        g_before, g_after = seen.whole[before], seen.whole[before + 1]
         z, mu_q, logvar_q = self._gaussian(self.posterior, torch.cat([g_before, g_after], 1), generator)
         _, mu_p, logvar_p = self._gaussian(self.prior, torch.cat([g_before, self.concepts(g_before, step_vectors)], 1),
                                            generator)
-        predicted = self.fill(composite, previous, held, placed, z)
+        predicted = self.fill(composite, previous, lifted, placed, z)
         mse = F.mse_loss(predicted, following)
         kl = kl_divergence(mu_q, logvar_q, mu_p, logvar_p)
         locate = find_loss + read_loss + angle_loss + offset_loss / CELL ** 2 + slot_loss + relation_loss
@@ -458,7 +305,7 @@ class CopyModel(nn.Module):
         """What the finders read in `frame` [N, 3, 64, 64] for one step's phrases (vectors [N, roles, D],
         glyphs [N, 4]: the object's letter and color, the reference's or -1): source, target, turn."""
         seen = self.see(frame)
-        n, size = frame.shape[0], seen["size"]
+        n, size = frame.shape[0], seen.size
         which = torch.arange(n, device=frame.device)
         _, source, angle = self.best_match(seen, which, self.candidates(seen, which, vectors[:, 1]), glyphs[:, :2],
                                            vectors[:, 1])
@@ -473,7 +320,7 @@ class CopyModel(nn.Module):
             beside = at + torch.where(relation == RELATIONS.index("left_of"), -1, 1)
             slot = torch.where(relation < N_SLOTS, relation, beside.clamp(0, N_SLOTS - 1))
         return {"source": source, "target": slots[which, slot], "turn": wrap(board_angle - angle),
-                "global": seen["global"], "slot": slot}
+                "whole": seen.whole, "slot": slot}
 
     @torch.no_grad()
     def generate(self, first: torch.Tensor, vectors: torch.Tensor, steps: int,
@@ -488,9 +335,9 @@ class CopyModel(nn.Module):
             once = torch.full((int(alike.max()) + 1,), len(alike), device=first.device).scatter_reduce(
                 0, alike, torch.arange(len(alike), device=first.device), "amin")
             found = self.plan_step(frames[-1][once], vectors[once, t], glyphs[once, t])
-            composite, held, placed = (x[alike] for x in self.composite(frames[-1][once], found["source"],
+            composite, lifted, placed = (x[alike] for x in self.composite(frames[-1][once], found["source"],
                                                                         found["target"], found["turn"]))
-            g = found["global"][alike]
+            g = found["whole"][alike]
             z, _, _ = self._gaussian(self.prior, torch.cat([g, self.concepts(g, vectors[:, t])], 1), generator)
-            frames.append(self.fill(composite, frames[-1], held, placed, z))
+            frames.append(self.fill(composite, frames[-1], lifted, placed, z))
         return torch.stack(frames, 1)

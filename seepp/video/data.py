@@ -76,3 +76,10 @@ def to_float(frames: torch.Tensor) -> torch.Tensor:
 def to_uint8(frames: torch.Tensor) -> np.ndarray:
     """[..., 3, H, W] in [0, 1] -> [..., H, W, 3] uint8."""
     return (frames.clamp(0, 1) * 255).round().byte().movedim(-3, -1).cpu().numpy()
+
+
+def video_frames(video: dict, manifests, mode: str) -> np.ndarray:
+    """One dataset video's frames in a model's mode, [T, 64, 64, 3] uint8, from the manifests."""
+    from seepp.data.manifest import read_frames
+
+    return read_sequences(read_frames(manifests, video["video_id"]), [video], mode).frames[0].permute(0, 2, 3, 1).numpy()

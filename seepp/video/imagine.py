@@ -23,7 +23,8 @@ from seepp.video.model import VideoConfig, build_model
 class VideoPredictor:
     """A trained video model and its conditioner, loaded from models/video."""
 
-    def __init__(self, model_dir: Path = VIDEO_DIR):
+    def __init__(self, model_dir: Path = VIDEO_DIR, expected: str | None = None):
+        """With `expected` (the params' `model`), a folder holding another kind of model is refused."""
         path = Path(model_dir) / VIDEO_CHECKPOINT
         if not path.is_file():
             raise SeeppError(f"no video model at {path}: train one with `dvc repro train`")
@@ -38,6 +39,9 @@ class VideoPredictor:
             self.conditioner = Conditioner.from_spec(state["conditioner"])
         except (KeyError, TypeError, AttributeError) as error:
             raise SeeppError(f"{path} holds an unknown conditioner ({type(error).__name__}: {error}): {fix}") from None
+        if expected is not None and self.config.kind != expected:
+            raise SeeppError(f"{model_dir} holds a {self.config.kind} model but params say model={expected}: "
+                             "run `dvc repro train`")
         self.mode, self.steps_per_action = state["mode"], state["steps_per_action"]
         self.device = training.device()
         training.load_weights(self.model, state["state_dict"], path, fix)

@@ -24,13 +24,13 @@ from seepp.video.lstm import GaussianLSTM, Predictor, kl_divergence
 
 @dataclass(frozen=True)
 class VideoConfig:
-    kind: str  # a key of seepp.video.MODELS
+    kind: str  # a key of seepp.core.registry.MODELS
     g_dim: int
     z_dim: int
     rnn_size: int
     predictor_layers: int
     prior_layers: int
-    nf: int  # the encoder's first width (SVG-LP: 64)
+    nf: int  # the first convolution width: video.nf (SVG-LP: 64), or video.copy.width for ecsm_copy
     beta: float
     vector_dim: int = 0  # a constituent vector's size (0: no language)
     n_slots: int = 0
