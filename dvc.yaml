@@ -1,4 +1,23 @@
 stages:
+  params:  # first: the whole params.yaml checked before any stage empties its outputs (stages/params.py)
+    cmd: python -m stages.params
+    deps:
+      - stages/params.py
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/options.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/registry.py
+      - seepp/core/workers.py
+    params:
+      - params.yaml:
+    outs:
+      - data/params.checked:  # the same bytes for every valid params.yaml: a valid change re-runs only what it touches
+          cache: false
+          persist: true  # never emptied before the check: a refused run touches nothing
   render:
     cmd: python -m stages.render
     deps:
@@ -26,6 +45,7 @@ stages:
       - seepp/sim/glyphs.py
       - seepp/sim/scene.py
       - seepp/sim/world.py
+      - data/params.checked
     params:
       - seed
       - data
@@ -44,9 +64,11 @@ stages:
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
       - seepp/data/schemas.py
+      - data/params.checked
       - data/raw
     params:
       - seed
@@ -74,6 +96,7 @@ stages:
       - seepp/core/progress.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
       - seepp/data/schemas.py
@@ -86,6 +109,7 @@ stages:
       - seepp/planner/gpt2.py
       - seepp/planner/letters.py
       - seepp/planner/train.py
+      - data/params.checked
       - data/manifests/videos.parquet  # words, scenes and plans: no frame, so a re-render leaves it alone
     params:
       - seed
@@ -115,6 +139,7 @@ stages:
       - seepp/core/progress.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
       - seepp/data/schemas.py
@@ -134,6 +159,7 @@ stages:
       - seepp/sim/glyphs.py
       - seepp/sim/scene.py
       - seepp/sim/world.py
+      - data/params.checked
       - data/manifests/videos.parquet
       - models/planner
     params:
@@ -161,6 +187,7 @@ stages:
       - seepp/core/progress.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/frames.py
       - seepp/data/keyframes.py
@@ -182,6 +209,7 @@ stages:
       - seepp/sim/geometry.py
       - seepp/sim/glyphs.py
       - seepp/sim/scene.py
+      - data/params.checked
       - data/manifests
     params:
       - seed
@@ -211,6 +239,7 @@ stages:
       - seepp/core/progress.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/frames.py
       - seepp/data/keyframes.py
@@ -226,6 +255,7 @@ stages:
       - seepp/text/__init__.py
       - seepp/text/encoders.py
       - seepp/text/glyph_clip.py
+      - data/params.checked
       - data/manifests
     params:
       - seed
@@ -254,6 +284,7 @@ stages:
       - seepp/core/progress.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/frames.py
       - seepp/data/keyframes.py
@@ -287,6 +318,7 @@ stages:
       - seepp/video/resume.py
       - seepp/video/scene_state.py
       - seepp/video/train.py
+      - data/params.checked
       - data/manifests
       - models/text_encoder
     params:
@@ -364,6 +396,7 @@ stages:
       - seepp/video/lstm.py
       - seepp/video/model.py
       - seepp/video/scene_state.py
+      - data/params.checked
       - data/manifests
       - models/video
       - models/ocr
@@ -445,6 +478,7 @@ stages:
       - seepp/video/lstm.py
       - seepp/video/model.py
       - seepp/video/scene_state.py
+      - data/params.checked
       - data/manifests
       - models/video
       - models/ocr
@@ -475,6 +509,7 @@ stages:
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
+      - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
       - seepp/data/schemas.py
@@ -488,6 +523,7 @@ stages:
       - seepp/report/report.py
       - seepp/report/runs.py
       - seepp/report/tables.py
+      - data/params.checked
       - data/manifests  # which showcase videos each run trained on
       - metrics/video.json
       - metrics/planner.json

@@ -9,7 +9,7 @@ the showcase every run imagines alike (reports/showcase/: the report's figures a
 import tempfile
 from pathlib import Path
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR, VIDEO_METRICS
@@ -61,4 +61,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

@@ -1,6 +1,6 @@
 """DVC stage `manifest`: data/raw -> data/manifests/{videos,frames}.parquet, metrics/data.json."""
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
@@ -14,4 +14,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

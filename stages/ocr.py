@@ -5,7 +5,7 @@ Trained on every ground-truth frame of the random split's training videos, whate
 hides from the video models. Scored on the random split's test keyframes.
 """
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
@@ -44,4 +44,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

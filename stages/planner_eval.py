@@ -5,7 +5,7 @@ scripted policy in pybullet on the video's own scene (so this, not training, re-
 the simulated world changes).
 """
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_METRICS
@@ -32,4 +32,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

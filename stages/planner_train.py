@@ -4,7 +4,7 @@ It reads only the manifests' videos table (words, scenes, plans), never a frame 
 the simulator, so moving the camera or the arm re-runs `planner_eval`, not this.
 """
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS
@@ -29,4 +29,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

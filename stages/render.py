@@ -1,6 +1,6 @@
 """DVC stage `render`: params (seed, data, render) -> data/raw (sharded episodes)."""
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.params import load_params
 from seepp.core.paths import RAW_DIR
 from seepp.data.render import render_dataset
@@ -13,4 +13,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

@@ -7,7 +7,7 @@ changing any dependency.
 
 from pathlib import Path
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.paths import FIGURES_DIR, TABLES
 from seepp.report.report import write_report
 
@@ -18,4 +18,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

@@ -8,7 +8,7 @@ the video's own scene. The report's Table III.
 
 from seepp.agent.evaluate import evaluate_spelling
 from seepp.agent.spell import predictor_imagine
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SPELL_METRICS, VIDEO_DIR
@@ -52,4 +52,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

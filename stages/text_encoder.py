@@ -7,7 +7,7 @@ and of letters cut from the random split's test frames (metrics/text_encoder.jso
 only, nothing to train here. In every case models/text_encoder/encoder.json says which.
 """
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
@@ -69,4 +69,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

@@ -9,7 +9,7 @@ stages/train.py`); killed and re-run, it resumes from its last checkpoint.
 import os
 from contextlib import nullcontext
 
-from seepp.core.errors import run_or_exit
+from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
@@ -54,4 +54,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_or_exit(main)
+    run_stage(main)

@@ -215,3 +215,21 @@ def test_a_render_refuses_to_start_beside_another_on_the_same_folder(tmp_path, t
     with file_lock(tmp_path / ".raw.lock"), pytest.raises(SeeppError, match="another render is writing"):
         render_dataset(check_params(tiny_params).data, check_params(tiny_params).render, out, workers=1, show_progress=False)
     assert (out / "kept").read_text() == "the other render's" and not list(tmp_path.glob("*.partial"))
+
+
+def test_a_lock_torn_by_a_killed_dvc_is_put_back_whole(tmp_path, monkeypatch):
+    """DVC truncates dvc.lock, then writes it: killed in between, the lock is empty. seepp repro keeps the
+    last whole one and puts it back, saying so; a whole lock is left as it is."""
+    from seepp.experiments.running import LOCK, LOCK_COPY, mend_lock
+
+    monkeypatch.chdir(tmp_path)
+    whole = "schema: '2.0'\nstages:\n  render:\n    cmd: python -m stages.render\n"
+    LOCK.write_text(whole)
+    said = []
+    mend_lock(said.append)
+    assert LOCK_COPY.read_text() == whole and not said
+    for torn in ("", "schema: '2.0'\nstages:\n  render:\n    cmd: [", "schema: '2.0'\n"):
+        LOCK.write_text(torn)
+        mend_lock(said.append)
+        assert LOCK.read_text() == whole
+    assert len(said) == 3 and "torn by a killed run" in said[0]

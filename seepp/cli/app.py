@@ -32,6 +32,15 @@ def _options(version: bool = typer.Option(False, "--version", callback=_print_ve
 ParamsOption = typer.Option(PARAMS_FILE, "--params", help="params file")
 
 
+def video_id_of(text: str) -> str:
+    """A video id as typed, checked for its shape before it names a file or a row (ids are like v00007)."""
+    import re
+
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", text):
+        raise SeeppError(f"no video {text!r}: a video id is letters, digits, - and _ (like v00007)")
+    return text
+
+
 def video_row(video_id: str, manifests: Path, columns: list[str] | None = None) -> dict:
     """One video's manifest row (or those columns of it); one clear line when there is no such video."""
     from seepp.data.manifest import read_videos
@@ -104,16 +113,14 @@ def note_small_models() -> None:
     training on 24 videos, so poor plans and imagined frames are expected, not a bug."""
     import sys
 
-    import yaml
-
     from seepp.experiments.profiles import profile_of
 
+    from seepp.core.params import check_params, read_params_file
+
     if not PARAMS_FILE.is_file():
-        return
-    try:
-        params = yaml.safe_load(PARAMS_FILE.read_text()) or {}
-    except yaml.YAMLError:
-        return  # the command itself reports a broken params file where it reads one
-    if isinstance(params, dict) and profile_of(params) == "ci":
+        return  # outside the repository: nothing to say
+    params = read_params_file(PARAMS_FILE)  # a broken params.yaml is an error here as in every stage
+    check_params(params)
+    if profile_of(params) == "ci":
         print("note: params.yaml is the ci profile's, so the models here are ci-sized (seconds of training on "
               "24 videos): `dvc repro` trains the default ones", file=sys.stderr)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import OUTPUTS, ParamsOption, app, at_least, found, video_row, writable_file
+from seepp.cli.app import OUTPUTS, ParamsOption, app, at_least, found, video_id_of, video_row, writable_file
 from seepp.core.files import write_json
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
@@ -48,6 +48,7 @@ def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG 
     """Keyframes of one video side by side with its plan, and a GIF of its frames (or one keyframe's PNG)."""
     from seepp.core.grammar import N_KEYFRAMES
 
+    video_id = video_id_of(video_id)
     at_least(tile, 16, "--tile", 1024)
     if keyframe is not None:
         at_least(keyframe, 0, "--keyframe", N_KEYFRAMES - 1)

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from seepp.cli.app import app
+from seepp.cli.app import app, writable_file, writable_folder
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
@@ -24,6 +23,8 @@ def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
     paper's rows, its Figs. 3, 4 and 5, and reports/gallery.html."""
     from seepp.report.report import write_report
 
+    writable_file(out, "--out", ".md")
+    writable_folder(figures, "--figures")
     runs = write_report(Path.cwd(), out, figures)
     typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
 
@@ -42,15 +43,16 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
     from seepp.experiments.ablation import combinations, run_name, run_queue, save_runs
     from seepp.report.report import write_report
 
+    profile_arguments = profiles.set_arguments(profile) if profile is not None else []  # a bad name: refused first
     params = load_params(PARAMS_FILE)
     own = run_name(params.model, params.split, params.video.mode)
     runs = combinations(*(value.split(",") for value in (models, splits, modes)))
-    if not profile:
+    if profile is None:
         runs = [(name, arguments) for name, arguments in runs if name != own]
     if not runs:
         raise SeeppError(f"nothing to run: {own} is the workspace's own run (`dvc repro`)")
     if run:
-        run_queue(Path.cwd(), runs, profiles.set_arguments(profile) if profile else [], jobs, typer.echo)
+        run_queue(Path.cwd(), runs, profile_arguments, jobs, typer.echo)
     failed = save_runs(Path.cwd(), [name for name, _ in runs], typer.echo)
     found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
     typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
@@ -172,13 +174,20 @@ def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's c
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
 def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)")):
-    """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides."""
+    """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides. The params the
+    run would have (the profile's and any `-S key=value` applied) are checked first, before DVC checks
+    anything out.
+
+    Example: `seepp repro --profile ci`, then `git checkout params.yaml` to return to the default profile."""
+    from seepp.core.params import check_params, read_params_file
     from seepp.experiments import profiles
     from seepp.experiments.ablation import dvc_environment
+    from seepp.experiments.running import run_stopping_together
 
-    command = ["dvc", "exp", "run", *profiles.set_arguments(profile)] if profile else ["dvc", "repro"]
-    command += ctx.args
+    arguments = (profiles.set_arguments(profile) if profile is not None else []) + ctx.args
+    check_params(profiles.with_set_arguments(read_params_file(PARAMS_FILE), arguments))
+    command = ["dvc", "exp", "run", *arguments] if profile is not None else ["dvc", "repro", *ctx.args]
     typer.echo("$ " + " ".join(command), err=True)
-    code = subprocess.call(command, env=dvc_environment())
+    code = run_stopping_together(command, dvc_environment(), lambda line: typer.echo(line, err=True))
     if code:
         raise SeeppError(f"{command[0]} {command[1]} failed (exit {code})")

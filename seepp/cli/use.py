@@ -31,6 +31,7 @@ from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DI
 
 MAX_PLANS = 256  # sampled plans of one task: beyond it the batch outgrows memory for nothing
 MAX_SAMPLES = 64  # imagined samples of one task, each a row of the GIF
+MAX_EMBED_CHARS = 300  # a phrase to embed; CLIP reads 77 tokens, MiniLM 256 word pieces
 
 
 @app.command()
@@ -231,12 +232,17 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
           as_json: bool = typer.Option(False, "--json", help="print JSON")):
     """Embed a text with the pipeline's text encoder and print the nearest of the 156 scene
     objects ("the purple F", ...) by cosine similarity."""
+    if not text.strip():
+        raise SeeppError("the text is empty: give a phrase, e.g. \"the purple F\"")
+    if len(text) > MAX_EMBED_CHARS:
+        raise SeeppError(f"the text is {len(text)} characters: at most {MAX_EMBED_CHARS} (the encoders read a phrase; "
+                         "CLIP's tokenizer would cut it at 77 tokens)")
+    at_least(top, 1, "--top", 156)
     import torch
 
     from seepp.text.encoders import load_encoder, read_spec, training_concepts
     from seepp.text.glyph_clip import scene_objects_texts
 
-    at_least(top, 1, "--top", 156)
     spec, concepts = read_spec(found(encoder_dir, "--encoder")), None
     if spec["name"] == "onehot":
         from seepp.data.manifest import read_videos

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 
 
@@ -19,3 +20,12 @@ def run_or_exit(main, *args, **kwargs):
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
+
+
+def run_stage(main):
+    """A DVC stage's entry point: it dies with the process that runs it (Linux's parent-death signal), so a
+    killed `dvc repro` or `seepp repro` leaves no stage running on; then `run_or_exit`."""
+    from seepp.core.workers import die_with_parent  # not at the top: it imports this module
+
+    die_with_parent(signal.SIGTERM)  # SIGTERM: the stage's MLflow run ends FAILED, as after any kill
+    return run_or_exit(main)

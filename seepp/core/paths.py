@@ -6,6 +6,7 @@ Here, free of torch, so the CLI can name them before any heavy import.
 from pathlib import Path
 
 PARAMS_FILE = Path("params.yaml")
+PARAMS_CHECKED = Path("data/params.checked")  # the params stage's output, which every stage depends on
 PROFILES_DIR = Path("profiles")
 
 # render, manifest

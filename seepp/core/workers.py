@@ -29,11 +29,11 @@ def default_workers() -> int:
     return int(value)
 
 
-def die_with_parent() -> None:
-    """A worker's first act (Linux): the kernel kills it when its parent dies, so a SIGKILLed
+def die_with_parent(signum: int = signal.SIGKILL) -> None:
+    """A worker's first act (Linux): the kernel sends it `signum` when its parent dies, so a SIGKILLed
     stage leaves no orphans behind."""
     try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signum)  # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: workers exit when they find the pool's pipe closed
         pass
 

@@ -43,8 +43,11 @@ def combinations(models: list[str], splits: list[str], modes: list[str]) -> list
 
 def dvc_environment() -> dict:
     """Stages import the seepp of the checkout they run in (an experiment's temporary copy),
-    not whichever clone the shared venv's editable install last pointed at."""
-    return {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [".", os.environ.get("PYTHONPATH")]))}
+    not whichever clone the shared venv's editable install last pointed at. DVC runs each stage's
+    command with `$SHELL -c`: bash replaces itself with the command (dash does not), so the stage is
+    DVC's own child and its parent-death signal (seepp.core.errors.run_stage) fires when DVC dies."""
+    shell = {"SHELL": "/bin/bash"} if Path("/bin/bash").is_file() else {}
+    return {**os.environ, **shell, "PYTHONPATH": os.pathsep.join(filter(None, [".", os.environ.get("PYTHONPATH")]))}
 
 
 ORIGIN = "saved_from.json"  # which experiment commit, on which baseline commit, a saved run was copied from

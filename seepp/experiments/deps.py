@@ -87,7 +87,7 @@ def write_deps(root: Path) -> list[str]:
     stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
     lines, out, stage, in_deps, changed = (root / "dvc.yaml").read_text().splitlines(), [], None, False, []
     for line in lines:
-        if m := re.fullmatch(r"  (\w+):", line):
+        if m := re.fullmatch(r"  (\w+):(?:\s+#.*)?", line):
             stage, in_deps = m.group(1), False
         elif stage and line == "    deps:":
             in_deps = True

@@ -185,6 +185,10 @@ def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
                 wrong.append(f"committed dvc.lock: {name} ran with another {dep} than the committed one")
         ran_with = entry.get("params", {}).get("params.yaml", {})
         for key in stage.get("params", []):
+            if isinstance(key, dict):  # `- params.yaml:` with no keys: the stage reads the whole file
+                if ran_with != params:
+                    wrong.append(f"committed dvc.lock: {name} ran with another params.yaml than the committed one")
+                continue
             value = params
             for part in key.split("."):
                 value = value.get(part) if isinstance(value, dict) else None

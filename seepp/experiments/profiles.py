@@ -17,16 +17,24 @@ from seepp.core.numbers import flatten
 from seepp.core.paths import PROFILES_DIR
 
 
-def available() -> list[str]:
-    return sorted(p.stem for p in PROFILES_DIR.glob("*.yaml"))
+def available(profiles_dir: Path = PROFILES_DIR) -> list[str]:
+    return sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
 
 
 def overrides(name: str, profiles_dir: Path = PROFILES_DIR) -> dict:
-    """A profile's keys, nested as in params.yaml."""
-    path = Path(profiles_dir) / f"{name}.yaml"
-    if not path.is_file():
-        raise SeeppError(f"no profile {name!r}; available: {', '.join(available()) or 'none'}")
-    return yaml.safe_load(path.read_text()) or {}
+    """A profile's keys, nested as in params.yaml. A profile is a name from profiles/, never a path: anything
+    else (`../params`, an empty name) is refused in one line that lists the profiles there are."""
+    names = available(profiles_dir)
+    if name not in names:
+        raise SeeppError(f"no profile {name!r}: a profile is one of the names in {profiles_dir}/ "
+                         f"({', '.join(names) or 'none'})")
+    try:
+        changes = yaml.safe_load((Path(profiles_dir) / f"{name}.yaml").read_text())
+    except yaml.YAMLError as error:
+        raise SeeppError(f"profile {name}: not valid YAML: {str(error).splitlines()[0]}") from None
+    if not isinstance(changes, dict) or not changes:
+        raise SeeppError(f"profile {name}: holds no overrides (a mapping of params.yaml's keys)")
+    return changes
 
 
 def applied(params: dict, changes: dict) -> dict:
@@ -55,3 +63,22 @@ def profile_of(params: dict) -> str | None:
         if changes and all(flat.get(key) == value for key, value in changes.items()):
             return name
     return None
+
+
+def with_set_arguments(params: dict, arguments: list[str]) -> dict:
+    """params as `dvc exp run` would leave them after the `-S key=value` (or `+key=value`, `~key`) among
+    `arguments`, values read as YAML the way DVC reads them: so they can be checked before DVC runs."""
+    out = copy.deepcopy(params)
+    for flag, setting in zip(arguments, arguments[1:]):
+        if flag not in ("-S", "--set-param"):
+            continue
+        key, _, text = setting.partition("=")
+        *parents, last = key.lstrip("+~").split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {}) if isinstance(node, dict) else {}
+        if key.startswith("~"):
+            node.pop(last, None)
+        else:
+            node[last] = yaml.safe_load(text) if text else None
+    return out

@@ -49,12 +49,11 @@ def distributed():
 
 @contextmanager
 def deterministic_on_cpu(device: torch.device):
-    """PyTorch's deterministic algorithms, on the CPU, for the run's length. Without them some
-    CPU backward kernels (those that accumulate into indexed rows, as advanced indexing's
-    does) add in whatever order the threads finish: two default-profile runs of the same
-    code, data and thread count parted at step 3 of 584 and ended 5 % apart in held-out
-    imagined MSE. Not on CUDA, where cuBLAS would need its own setting and nothing is
-    bit-for-bit between machines anyway."""
+    """PyTorch's deterministic algorithms, on the CPU, for the run's length: without them some CPU
+    backward kernels (those that accumulate into indexed rows, as advanced indexing's does) add in
+    whatever order the threads finish, and two runs of the same code, data and threads part within a
+    few steps (docs/history.md has the measurement). Not on CUDA, where nothing is bit for bit between
+    machines anyway."""
     if device.type != "cpu":
         yield
         return
