@@ -35,7 +35,7 @@ planner:  # the GPT-2 planner
   batch_size: 32  # plans per step
   learning_rate: 0.003  # AdamW's peak learning rate (warm-up, then cosine)
 
-ocr:  # the OCR (trained on the random split's training frames)
+ocr:  # the OCR, the loop's reader (trained on the random split's training frames that are on no test side, and sides.reader)
   locator_width: 48  # channels of the net that finds the slots and the letters
   glyph_width: 24  # channels of the net that reads one letter (x2, x4 deeper)
   hidden: 128  # the glyph reader's hidden width
@@ -49,6 +49,22 @@ ocr:  # the OCR (trained on the random split's training frames)
   copy_soften_max: 0.8  # the most such a copy is blurred, with its mask (pixels)
   copy_jitter_px: 1.5  # the most a copy lands off its slot's centre (pixels)
   eval_blur_sigmas: [0.5, 1.0, 1.5]  # the blur sigmas the test keyframes are read at
+
+sides:  # fresh scenes beside the dataset: validation sides, the judge's and the OCR's own
+  validation_videos: 100  # each split's validation side: fresh scenes of its test side's words, where every choice is made (the test side is read only to report)
+  judge_videos: 2000  # the judge's training scenes: words outside the dataset, any letter among the distractors
+  reader_videos: 450  # scenes of words outside the dataset holding an unseen letter: where the OCR learns them, as it trains on no test scene of either split
+
+judge:  # the independent judge: a reader trained on sides.judge's rendered frames alone (no copies, no model's output), the epoch read best on the validation sides kept
+  locator_width: 48  # channels of the net that finds the slots and the letters
+  glyph_width: 24  # channels of the net that reads one letter (x2, x4 deeper)
+  hidden: 128  # the glyph reader's hidden width
+  epochs: 8  # passes over the training frames
+  batch_size: 64  # frames per step
+  locator_frames: 16  # of each step's frames, those the locator trains on (its losses level off early; the glyph reader's, on every frame's crops, keep falling)
+  learning_rate: 0.002  # Adam's peak learning rate
+  blur_max: 1.5  # training blurs half the frames with a Gaussian of sigma up to this (pixels)
+  noise_max: 0.03  # and adds noise of std up to this (images in 0..1)
 
 text_encoder:  # the frozen text encoder
   name: clip  # clip | minilm | onehot: the frozen encoder ECSM embeds instructions with

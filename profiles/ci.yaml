@@ -17,6 +17,14 @@ ocr:
   epochs: 40
   batch_size: 32
   locator_frames: 32  # all of them: 40 short epochs, the locator needs every frame
+sides:
+  validation_videos: 4
+  judge_videos: 24
+  reader_videos: 4
+judge:  # the OCR's ci budget
+  epochs: 40
+  batch_size: 32
+  locator_frames: 32
 text_encoder:
   glyph_clip:
     steps: 40

@@ -1,17 +1,22 @@
-"""DVC stage `ocr`: manifests -> models/ocr (board + inventory reader), metrics/ocr.json.
+"""DVC stage `ocr`: manifests, data/sides -> models/ocr (board + inventory reader), metrics/ocr.json.
 
-Trained on every ground-truth frame of the random split's training videos, whatever the
-`split` param says: the judge knows all 26 letters, including those the unseen split
-hides from the video models. Scored on the random split's test keyframes.
+The loop's reader. Trained on the ground-truth frames of the random split's training videos that are
+on no test side of either split (the unseen split's test videos hold every F, J, Q, X the dataset
+shows), and on data/sides' reader scenes, fresh scenes of words outside the dataset that hold those
+letters: it reads all 26 having seen no test scene. The epoch kept is the one that reads the
+validation sides best; it is scored on the random split's test keyframes.
 """
+
+import pyarrow as pa
 
 from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS
+from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS, SIDES_DIR
 from seepp.core.tracking import tracked_run
 from seepp.data.keyframes import frame_set
 from seepp.data.manifest import read_frames, read_videos
+from seepp.data.sides import side_videos, validation_keyframes
 from seepp.data.splits import train_test
 from seepp.ocr.evaluate import evaluate
 from seepp.ocr.model import OcrReader
@@ -23,15 +28,19 @@ def main():
     params = load_params()
     ocr_params = params.ocr
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), "random")
+    train = [v for v in train if v["split_unseen"] == "train"]
+    reader_videos, reader_frames = side_videos(SIDES_DIR, "reader")
     frames = read_frames(MANIFEST_DIR)
     with tracked_run("ocr", {"seed": params.seed, "ocr": as_mapping(ocr_params)}) as run:
-        training_frames = frame_set(frames, train)
-        training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
-                             copies=copy_sources(train, training_frames))
+        videos = train + reader_videos
+        training_frames = frame_set(pa.concat_tables([frames, reader_frames]), videos)
+        training = train_ocr(training_frames, ocr_params, OCR_DIR, run, copies=copy_sources(videos, training_frames),
+                             validation=validation_keyframes(SIDES_DIR))
         test_keyframes = frame_set(frames, test, keyframes_only=True)
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",
-                   **metrics, "training": training}
+                   **metrics, "training": {"videos": len(train), "reader_side_videos": len(reader_videos),
+                                           **training}}
         run.log_model(OCR_DIR)
         run.log_metrics(metrics)
     write_metrics(OCR_METRICS, metrics, first=("clean",))

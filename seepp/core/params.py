@@ -81,7 +81,9 @@ class PlannerParams:
 
 
 @dataclass(frozen=True)
-class OcrParams:
+class ReaderParams:
+    """How a reader of frames (the OCR, the judge) is built and trained on rendered frames."""
+
     seed: int = top_level(0, "the pipeline's seed")
     locator_width: int = option(48, "channels of the net that finds the slots and the letters", low=1)
     glyph_width: int = option(24, "channels of the net that reads one letter (x2, x4 deeper)", low=1)
@@ -93,12 +95,31 @@ class OcrParams:
     learning_rate: float = option(0.002, "Adam's peak learning rate", above=0)
     blur_max: float = option(1.5, "training blurs half the frames with a Gaussian of sigma up to this (pixels)")
     noise_max: float = option(0.03, "and adds noise of std up to this (images in 0..1)")
+
+
+@dataclass(frozen=True)
+class OcrParams(ReaderParams):
+    """The loop's reader: a reader trained with copies drawn as ecsm_copy draws them."""
+
     copy_share: float = option(0.75, "of a training keyframe's placed letters, those drawn as a pixel-moving video "
                                      "model draws them (seepp.ocr.paste)", low=0, high=1)
     copy_soften_max: float = option(0.8, "the most such a copy is blurred, with its mask (pixels)", low=0, high=5)
     copy_jitter_px: float = option(1.5, "the most a copy lands off its slot's centre (pixels)", low=0, high=5)
     eval_blur_sigmas: tuple[float, ...] = option((0.5, 1.0, 1.5), "the blur sigmas the test keyframes are read at",
                                                  above=0, high=5)
+
+
+@dataclass(frozen=True)
+class SidesParams:
+    """Fresh scenes beside the dataset (seepp.data.sides): each from its own seeds, so none is a
+    training or test scene of either split."""
+
+    validation_videos: int = option(100, "each split's validation side: fresh scenes of its test side's words, "
+                                         "where every choice is made (the test side is read only to report)", low=1)
+    judge_videos: int = option(2000, "the judge's training scenes: words outside the dataset, any letter among "
+                                     "the distractors", low=1)
+    reader_videos: int = option(450, "scenes of words outside the dataset holding an unseen letter: where the OCR "
+                                     "learns them, as it trains on no test scene of either split", low=0)
 
 
 @dataclass(frozen=True)
@@ -201,7 +222,13 @@ class Params:
     data: DataParams = option(DataParams(), "the dataset")
     render: RenderParams = option(RenderParams(), "the renderer")
     planner: PlannerParams = option(PlannerParams(), "the GPT-2 planner")
-    ocr: OcrParams = option(OcrParams(), "the OCR (trained on the random split's training frames)")
+    ocr: OcrParams = option(OcrParams(), "the OCR, the loop's reader (trained on the random split's training "
+                                         "frames that are on no test side, and sides.reader)")
+    sides: SidesParams = option(SidesParams(), "fresh scenes beside the dataset: validation sides, the judge's and "
+                                               "the OCR's own")
+    judge: ReaderParams = option(ReaderParams(), "the independent judge: a reader trained on sides.judge's rendered "
+                                                 "frames alone (no copies, no model's output), the epoch read best on "
+                                                 "the validation sides kept")
     text_encoder: TextEncoderParams = option(TextEncoderParams(), "the frozen text encoder")
     video: VideoParams = option(VideoParams(), "the video model")
     evaluate: EvaluateParams = option(EvaluateParams(), "the video model on its split's test videos")

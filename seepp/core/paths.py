@@ -13,6 +13,7 @@ PROFILES_DIR = Path("profiles")
 RAW_DIR = Path("data/raw")
 MANIFEST_DIR = Path("data/manifests")
 DATA_METRICS = Path("metrics/data.json")
+SIDES_DIR = Path("data/sides")  # sides: fresh validation, judge and reader scenes (seepp.data.sides)
 
 # planner_train, planner_eval
 PLANNER_DIR = Path("models/planner")
@@ -23,6 +24,10 @@ PLANNER_METRICS = Path("metrics/planner.json")
 OCR_DIR = Path("models/ocr")
 OCR_METRICS = Path("metrics/ocr.json")
 OCR_BLUR_PLOT = Path("metrics/ocr_blur.json")
+
+# judge
+JUDGE_DIR = Path("models/judge")
+JUDGE_METRICS = Path("metrics/judge.json")
 
 # text_encoder
 TEXT_ENCODER_DIR = Path("models/text_encoder")
@@ -38,6 +43,7 @@ RESUME_DIR = Path("checkpoints/video")  # outside DVC's outs, which it empties b
 
 # evaluate
 VIDEO_METRICS = Path("metrics/video.json")
+VIDEO_PER_VIDEO = Path("metrics/video_per_video.json")  # each test video's final-board reading: paired comparisons
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
 SHOWCASE_DIR = Path("reports/showcase")  # every run imagines the same few test videos (seepp.evaluation.showcase)
 

@@ -122,8 +122,18 @@ def _frame_digest(frames: pa.Table, digest) -> None:
         digest.update(json.dumps(row, sort_keys=True).encode())
 
 
-def build_manifest(data: DataParams, raw_dir: Path, out_dir: Path) -> dict:
-    """Write the manifests; return the dataset's metrics (metrics/data.json)."""
+def side_sizes(sides_dir: Path | None) -> dict:
+    """Each fresh side's videos and distinct words (seepp.data.sides), from its manifest."""
+    sizes = {}
+    for folder in sorted(Path(sides_dir).iterdir()) if sides_dir and Path(sides_dir).is_dir() else []:
+        words = read_videos(folder, columns=["word"])["word"].to_pylist()
+        sizes[folder.name] = {"videos": len(words), "words": len(set(words))}
+    return sizes
+
+
+def build_manifest(data: DataParams, raw_dir: Path, out_dir: Path, sides_dir: Path | None = None) -> dict:
+    """Write the manifests; return the dataset's metrics (metrics/data.json), the fresh sides in
+    `sides_dir` listed beside each split's train and test sides."""
     raw_dir, out_dir = Path(raw_dir), Path(out_dir)
     index, pairs = _shard_paths(raw_dir)
     if index.get("unseen_letters") != list(data.unseen_letters):
@@ -152,12 +162,16 @@ def build_manifest(data: DataParams, raw_dir: Path, out_dir: Path) -> dict:
     pq.write_table(videos, tmp / VIDEOS_FILE)
     digest.update(json.dumps(videos.to_pylist(), sort_keys=True).encode())
 
+    fresh = side_sizes(sides_dir)
     splits = {}
     for name, sides in (("random", split_random), ("unseen", split_unseen)):
         splits[name] = {
             side: {"videos": sides.count(side), "words": len({w for w, s in zip(words, sides) if s == side})}
             for side in ("train", "test")
         }
+        if f"validation_{name}" in fresh:
+            splits[name]["validation"] = fresh[f"validation_{name}"] | {
+                "how": "fresh scenes (their own seeds) of the test side's words: where choices are made"}
     shutil.rmtree(out_dir, ignore_errors=True)
     os.replace(tmp, out_dir)
     return {
@@ -168,8 +182,24 @@ def build_manifest(data: DataParams, raw_dir: Path, out_dir: Path) -> dict:
         "rejected_episodes": index["rejected_episodes"],
         "image_size": index["image_size"],
         "splits": splits,
+        **({"fresh_sides": {k: v for k, v in fresh.items() if not k.startswith("validation_")}} if fresh else {}),
         "content_hash": digest.hexdigest(),
     }
+
+
+def write_side_manifest(raw_dir: Path, out_dir: Path, label: str) -> None:
+    """A fresh side's shards -> out_dir/{videos,frames}.parquet, `label` in both split columns (it is on
+    no side of either split)."""
+    _, pairs = _shard_paths(Path(raw_dir))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True)
+    with pq.ParquetWriter(out_dir / FRAMES_FILE, schemas.FRAMES) as writer:
+        for _, frames_path in pairs:
+            writer.write_table(_read(frames_path, schemas.FRAMES))
+    videos = pa.concat_tables([_read(videos_path, schemas.RAW_VIDEOS) for videos_path, _ in pairs])
+    for column in ("split_random", "split_unseen"):
+        videos = videos.append_column(column, pa.array([label] * videos.num_rows, pa.string()))
+    pq.write_table(videos, out_dir / VIDEOS_FILE)
 
 
 def _read_manifest(path: Path, schema: pa.Schema, filters=None, columns: list[str] | None = None) -> pa.Table:

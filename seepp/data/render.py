@@ -44,10 +44,15 @@ _WORDS_SALT = 1  # keeps the word draw's stream apart from the scenes'
 class VideoJob:
     index: int
     word: str
+    # The dataset's videos draw from (seed, index, attempt); a fresh side (seepp.data.sides) from
+    # (seed, *stream, index, attempt), so its scenes are none of the dataset's.
+    stream: tuple[int, ...] = ()
+    prefix: str = "v"
+    any_distractor: bool = False  # distractors from all 26 letters, whatever the word
 
     @property
     def video_id(self) -> str:
-        return f"v{self.index:05d}"
+        return f"{self.prefix}{self.index:05d}"
 
 
 def choose_words(words: list[str], data: DataParams, rng: np.random.Generator) -> list[str]:
@@ -94,8 +99,9 @@ def render_video(world: World, job: VideoJob, data: DataParams, render: RenderPa
     every frame when `dense` (default: render.dense), else the 5 keyframes."""
     dense = render.dense if dense is None else dense
     for attempt in range(MAX_ATTEMPTS):
-        rng = np.random.default_rng([data.seed, job.index, attempt])
-        scene = sample_scene(job.word, data.colors, frozenset(data.unseen_letters), rng)
+        rng = np.random.default_rng([data.seed, *job.stream, job.index, attempt])
+        hidden = frozenset() if job.any_distractor else frozenset(data.unseen_letters)
+        scene = sample_scene(job.word, data.colors, hidden, rng)
         actions = plan_actions(scene.word_objects, sample_order(rng))
         try:
             return run_episode(world, scene, actions, render.frames_per_action, dense), attempt

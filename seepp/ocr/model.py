@@ -183,13 +183,14 @@ def save(net: OcrNet, model_dir: Path, extra: dict) -> Path:
 
 
 class OcrReader:
-    """A trained OCR, loaded from models/ocr/ (weights only: no pickled code runs)."""
+    """A trained reader, the OCR (models/ocr/) or the judge (models/judge/): weights only, no pickled code runs."""
 
-    def __init__(self, model_dir: Path = OCR_DIR):
+    def __init__(self, model_dir: Path = OCR_DIR, stage: str = "ocr"):
+        """`stage`: the DVC stage that trains it (ocr, or judge for the independent judge)."""
         path = Path(model_dir) / CHECKPOINT
         if not path.is_file():
-            raise SeeppError(f"no OCR at {path}: train it with `dvc repro ocr`")
-        fix = "retrain it with `dvc repro ocr`"
+            raise SeeppError(f"no {'OCR' if stage == 'ocr' else stage} at {path}: train it with `dvc repro {stage}`")
+        fix = f"retrain it with `dvc repro {stage}`"
         checkpoint = load_checkpoint(path, fix, ("config", "state_dict"))
         try:
             self.net = OcrNet(**checkpoint["config"])

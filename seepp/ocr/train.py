@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import torch
 from torch.nn import functional as F
 
 from seepp.core.grammar import COLORS, LETTERS, N_SLOTS
-from seepp.core.params import OcrParams
+from seepp.core.params import ReaderParams
 from seepp.data.keyframes import FrameSet
 from seepp.nn import training
 from seepp.nn.crops import crops_at, images_to_tensor
@@ -83,11 +84,26 @@ def training_loss(net: ocr_model.OcrNet, images: torch.Tensor, targets: dict[str
     return parts
 
 
-def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_progress: bool = True,
-              copies: CopySources | None = None) -> dict:
+def validation_score(net: ocr_model.OcrNet, data: FrameSet, device) -> float:
+    """Percent of `data`'s keyframes read exactly: every slot (letter and color, or empty) and the
+    inventory (as a set). What an epoch is chosen by, on the validation sides only."""
+    net.eval()
+    images = images_to_tensor(data.images)
+    readings = [r for i in range(0, len(images), 256) for r in ocr_model.read(net, images[i:i + 256].to(device))]
+    net.train()
+    exact = sum(tuple(None if c["letter"] is None else (c["color"], c["letter"]) for c in board)
+                == tuple(None if o is None else (o.color, o.letter) for o in reading.board)
+                and set(reading.inventory) == set(scene)
+                for reading, board, scene in zip(readings, data.boards, data.scenes))
+    return round(100 * exact / len(readings), 3)
+
+
+def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, show_progress: bool = True,
+              copies: CopySources | None = None, validation: FrameSet | None = None) -> dict:
     """Train on `data` (augmented per batch, on the CPU: with `copies`, placed letters are
-    sometimes drawn as a pixel-moving video model draws them, see `seepp.ocr.paste`) and save
-    to out_dir/ocr.pt. The network trains on CUDA where torch sees a GPU."""
+    sometimes drawn as a pixel-moving video model draws them, see `seepp.ocr.paste`; `params` must then
+    be OcrParams) and save to out_dir/ocr.pt: the last epoch's weights, or with `validation` (keyframes)
+    the epoch that reads them best. The network trains on CUDA where torch sees a GPU."""
     from seepp.core.progress import progress_bar
 
     torch.manual_seed(params.seed)
@@ -98,11 +114,10 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
     net = ocr_model.OcrNet(params.locator_width, params.glyph_width, params.hidden).to(device)
     optimizer = training.adamw(net.parameters(), params.learning_rate, weight_decay=1e-4)
     steps_per_epoch = math.ceil(len(data) / params.batch_size)
-    total = params.epochs * steps_per_epoch
-    schedule = training.warmup_cosine(optimizer, total)
+    schedule = training.warmup_cosine(optimizer, params.epochs * steps_per_epoch)
     net.train()
-    step, epoch_losses = 0, []
-    with progress_bar("ocr", total=total, enabled=show_progress) as advance:
+    step, epoch_losses, scores, best = 0, [], [], None
+    with progress_bar("ocr", total=params.epochs * steps_per_epoch, enabled=show_progress) as advance:
         for epoch in range(params.epochs):
             order = torch.randperm(len(data), generator=generator)
             losses = []
@@ -124,8 +139,15 @@ def train_ocr(data: FrameSet, params: OcrParams, out_dir: Path, run=None, show_p
                 step += 1
                 advance()
             epoch_losses.append(float(np.mean(losses)))
+            if validation is not None:
+                scores.append(validation_score(net, validation, device))
+                if scores[-1] >= max(scores):  # a tie goes to the later, longer-trained epoch
+                    best = (epoch + 1, copy.deepcopy(net.state_dict()))
+    if best is not None:
+        net.load_state_dict(best[1])
     ocr_model.save(net.cpu(), Path(out_dir), {"trained_frames": len(data), "steps": step})
     return {"frames": len(data), "steps": step,
             "copied_letter_frames": 0 if copies is None else int((copies.first >= 0).sum()),
             "epoch_losses": [round(v, 5) for v in epoch_losses],
+            **({"validation_exact_per_epoch": scores, "epoch_kept": best[0]} if best is not None else {}),
             "parameters": sum(p.numel() for p in net.parameters())}

@@ -1,0 +1,16 @@
+"""DVC stage `sides`: params (seed, data, render, sides) -> data/sides (fresh validation, judge and reader scenes)."""
+
+from seepp.core.errors import run_stage
+from seepp.core.params import load_params
+from seepp.core.paths import SIDES_DIR
+from seepp.data.side_render import render_sides
+
+
+def main():
+    params = load_params()
+    summary = render_sides(params.data, params.render, params.sides, SIDES_DIR)
+    print("sides: " + ", ".join(f"{side} {s['videos']} videos" for side, s in summary.items()))
+
+
+if __name__ == "__main__":
+    run_stage(main)
