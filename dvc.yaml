@@ -52,6 +52,46 @@ stages:
       - render
     outs:
       - data/raw
+  sides:  # fresh validation, judge and reader scenes, each from its own seeds (seepp/data/sides.py)
+    cmd: python -m stages.sides
+    deps:
+      - stages/sides.py
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/options.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/policy.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/render.py
+      - seepp/data/schemas.py
+      - seepp/data/side_render.py
+      - seepp/data/sides.py
+      - seepp/data/words.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/episode.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/sim/world.py
+      - data/params.checked
+    params:
+      - seed
+      - data
+      - render
+      - sides
+    outs:
+      - data/sides
   manifest:
     cmd: python -m stages.manifest
     deps:
@@ -70,6 +110,7 @@ stages:
       - seepp/data/schemas.py
       - data/params.checked
       - data/raw
+      - data/sides  # their sizes, listed in metrics/data.json
     params:
       - seed
       - data
@@ -193,6 +234,7 @@ stages:
       - seepp/data/keyframes.py
       - seepp/data/manifest.py
       - seepp/data/schemas.py
+      - seepp/data/sides.py
       - seepp/data/splits.py
       - seepp/nn/__init__.py
       - seepp/nn/crops.py
@@ -211,6 +253,7 @@ stages:
       - seepp/sim/scene.py
       - data/params.checked
       - data/manifests
+      - data/sides
     params:
       - seed
       - ocr
@@ -222,6 +265,55 @@ stages:
           cache: false
     metrics:
       - metrics/ocr.json:
+          cache: false
+  judge:  # the independent judge (stages/judge.py)
+    cmd: python -m stages.judge
+    deps:
+      - stages/judge.py
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/numbers.py
+      - seepp/core/options.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/tracking.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/schemas.py
+      - seepp/data/sides.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/ocr/__init__.py
+      - seepp/ocr/augment.py
+      - seepp/ocr/evaluate.py
+      - seepp/ocr/model.py
+      - seepp/ocr/paste.py
+      - seepp/ocr/train.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - data/params.checked
+      - data/sides
+    params:
+      - seed
+      - judge
+    outs:
+      - metrics/judge.about.json:
+          cache: false
+      - models/judge
+    metrics:
+      - metrics/judge.json:
           cache: false
   text_encoder:
     cmd: python -m stages.text_encoder
@@ -365,6 +457,7 @@ stages:
       - seepp/evaluation/plan_scores.py
       - seepp/evaluation/records.py
       - seepp/evaluation/showcase.py
+      - seepp/evaluation/tally.py
       - seepp/evaluation/video.py
       - seepp/nn/__init__.py
       - seepp/nn/crops.py
@@ -400,6 +493,7 @@ stages:
       - data/manifests
       - models/video
       - models/ocr
+      - models/judge
       - models/planner
       - models/text_encoder
     params:
@@ -409,6 +503,8 @@ stages:
       - evaluate
     outs:
       - metrics/video.about.json:
+          cache: false
+      - metrics/video_per_video.json:
           cache: false
       - metrics/video_keyframes.json:
           cache: false
@@ -437,6 +533,7 @@ stages:
       - seepp/core/plans.py
       - seepp/core/progress.py
       - seepp/core/registry.py
+      - seepp/core/stats.py
       - seepp/core/tracking.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
@@ -482,6 +579,7 @@ stages:
       - data/manifests
       - models/video
       - models/ocr
+      - models/judge
       - models/planner
       - models/text_encoder
     params:
@@ -509,6 +607,7 @@ stages:
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
+      - seepp/core/stats.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
@@ -520,6 +619,8 @@ stages:
       - seepp/report/__init__.py
       - seepp/report/figures.py
       - seepp/report/gallery.py
+      - seepp/report/loop_table.py
+      - seepp/report/paired_table.py
       - seepp/report/report.py
       - seepp/report/runs.py
       - seepp/report/tables.py

@@ -53,7 +53,7 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
     success.imagined_k8.success: 95  # 97.85 [96.10, 98.83]: the imagination check at K = 8, issue 20's 95 (96.14 with
     # the acceptance by the word alone, the run before; the floor was 87 until the check passed 95)
-    success.free_plan.success: {below: success.imagined_k8.success, by: 0.005}  # imagining beats the greedy free plan, from
-    # pixels: 97.85 against 97.21 (5 scenes rescued, 2 lost). With the acceptance by the word alone it lost 1 % to it:
-    # it accepted plans naming a color the scene lacks, which the model imagined with the scene's letter of that name
+    success.free_plan.success: {at_most: success.imagined_k8.success, margin: 2}  # non-inferiority: imagining
+    # may not cost more than 2 points (9 of 466 scenes) against the greedy free plan. No gain is asked: the paired
+    # test found none (metrics/spell.json paired: 6 rescued / 3 lost, exact McNemar p = 0.51, the run before the judge)
     seen.exact: 97  # 98.93: test scenes whose initial frame's OCR inventory is the scene's six objects exactly

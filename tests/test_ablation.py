@@ -113,6 +113,7 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
                       "ci:\n  metrics/planner.json:\n    constrained.task_success: 100\n"
                       "  metrics/video.json:\n    loss.final: {below: loss.first, by: 0.25}\n"
                       "    per_keyframe.*.letter: {max: 2}\n"
+                      "    per_keyframe.0.letter: {at_most: loss.final, margin: 0.5}\n"
                       "tolerance:\n  metrics/video.json:\n    final_frame_letter.accuracy: {drop: 1}\n"
                       "committed:\n  metrics/video.json:\n    final_frame_letter.accuracy: 3.85\n")
     assert check(tmp_path, tmp_path / "baseline.json", floors) == ([], [])
@@ -131,6 +132,7 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
         "this run: metrics/planner.json constrained.task_success = 50.0, below its floor 100",
         "this run: metrics/video.json loss.final = 1.9, not below loss.first = 2.0 by 25%",
         "this run: metrics/video.json per_keyframe.0.letter = 2.5, above its ceiling 2",
+        "this run: metrics/video.json per_keyframe.0.letter = 2.5, above loss.final = 1.9 by more than its margin 0.5",
         "this run: metrics/video.json final_frame_letter.accuracy fell from 4.17 to 2.0, more than its tolerance 1"]
 
     # the ci run made in a scratch copy (./dev.sh test): its metrics are read there, the workspace's ignored

@@ -150,6 +150,35 @@ def test_a_trained_copy_model_imagines_deterministically(ci_video, trained_copy)
     assert all(np.abs(frames[:, t + 1].astype(int) - frames[:, t]).sum() > 0 for t in range(4))
 
 
+def test_imagining_reads_only_the_frame_and_the_instruction(ci_video, trained_copy, tiny_ocr, world):
+    """The evaluation of ecsm_copy with the manifest's objects and board pose corrupted and the simulator
+    holding another scene: the imagined frames and every image metric stay bit-identical, since a video
+    model is given the first frame and the instruction alone."""
+    from seepp.evaluation.video import evaluate_model
+    from seepp.sim.scene import scene_for_seed
+
+    from .test_evaluate import TruthPlanner
+
+    predictor = VideoPredictor(trained_copy["dir"])
+    test = ci_video["test"][:2]
+    runs = []
+    for corrupt in (False, True):
+        videos = copy.deepcopy(test)
+        if corrupt:
+            scene = scene_for_seed("QUIZ", 5)
+            world.build(scene.board, [(p.obj, p.pose) for p in scene.placements])
+            for video in videos:
+                video["objects"] = [{**o, "letter": "Q", "color": "red", "x": 0.0, "y": 0.0} for o in video["objects"]]
+                video["board_pose"] = {"x": 9.0, "y": 9.0, "yaw": 1.0}
+        runs.append(evaluate_model(predictor, tiny_ocr["reader"], TruthPlanner(test), videos, ci_video["frames"],
+                                   n_samples=2, seed=0, lpips=None, judge=tiny_ocr["reader"]))
+    (clean, _, clean_samples), (corrupted, _, corrupted_samples) = runs
+    assert clean["image_vs_truth"] == corrupted["image_vs_truth"]
+    assert clean["ocr_vs_plan"]["final_board"] == corrupted["ocr_vs_plan"]["final_board"]
+    for a, b in zip(clean_samples, corrupted_samples):
+        assert np.array_equal(a["imagined"], b["imagined"])
+
+
 def test_rows_alike_are_planned_once_and_imagine_as_each_alone(ci_video, trained_copy, monkeypatch):
     """Two samples of one plan and another plan from one frame: the first step's finders run on
     2 rows, not 3, and every frame is what planning each row on its own gives."""

@@ -229,14 +229,24 @@ class SloppyPlanner(TruthPlanner):
         return [plan] if constrained else [[plan[0], *plan[:3]]]
 
 
-def test_a_free_plan_that_cannot_be_done_is_counted_not_scored(tiny_csm, tiny_ocr):
+def test_a_free_plan_that_cannot_be_done_is_counted_as_a_failure(tiny_csm, tiny_ocr):
+    """No board to score along its curve, but the final board counts every test item: its slots are wrong.
+    The judge here is the OCR itself, so the two readers must agree on every slot."""
     test = tiny_csm["test"][:2]
     metrics, _, _ = evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], SloppyPlanner(test), test,
-                                   tiny_csm["frames"], n_samples=1, seed=0, lpips=None)
+                                   tiny_csm["frames"], n_samples=1, seed=0, lpips=None, judge=tiny_ocr["reader"])
     free = metrics["pipelines"]["free_true_objects"]
     assert free["plans_not_executable"] == 2 and free["per_keyframe"] == "n/a"
+    assert free["final_board"]["by_judge"] == {"slots": 8, "failed_slots": 8, "letter": 0.0, "color": 0.0,
+                                               "both": 0.0}
     headline = metrics["ocr_vs_plan"]
     assert headline["plans_not_executable"] == 0 and isinstance(headline["per_keyframe"], list)
+    board = headline["final_board"]
+    assert board["by_judge"] == board["by_ocr"] and board["by_judge"]["slots"] == 8
+    assert board["by_judge"]["both"] == headline["per_keyframe"][-1]["both"]
+    assert board["by_judge_per_keyframe"] == headline["per_keyframe"]
+    assert board["readers_agree"] == {"slots": 8, "percent": 100.0}
+    assert set(metrics["readers"]["ground_truth_final"]) == {"by_ocr", "by_judge"}
 
 
 def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeypatch):
@@ -254,7 +264,11 @@ def test_dense_mode_scores_every_frame_and_reads_the_keyframes(tiny_ocr, monkeyp
     steps = (truth.shape[1] - 1) // 4
     oracle = SimpleNamespace(mode="dense", steps_per_action=steps, needs_plan=True)
     metrics, curve, samples = evaluate_model(oracle, tiny_ocr["reader"], TruthPlanner(test), test,
-                                             tiny_ocr["frames"], n_samples=1, seed=0, lpips=None)
+                                             tiny_ocr["frames"], n_samples=1, seed=0, lpips=None,
+                                             judge=tiny_ocr["reader"])
+    truth_read = {"slots": 8, "failed_slots": 0, "letter": 100.0, "color": 100.0, "both": 100.0}
+    assert metrics["readers"]["ground_truth_final"]["by_judge"] == truth_read  # its ceiling on the true frames
+    assert metrics["ocr_vs_plan"]["final_board"]["by_judge"] == truth_read  # the oracle imagines the truth
     image = metrics["image_vs_truth"]
     assert steps > 1 and [row["frame"] for row in image["per_frame"]] == list(range(1, 4 * steps + 1))
     assert image["mean_over_samples"]["mse"] == 0 and image["mean_over_samples"]["cvvdp_jod"] == pytest.approx(10)

@@ -13,6 +13,7 @@ from PIL import Image
 
 from tests.conftest import REPO
 
+from seepp.core.stats import mcnemar_exact
 from seepp.report.figures import keyframe_figure
 from seepp.report.gallery import gallery_html
 from seepp.report.report import write_report
@@ -64,22 +65,44 @@ def test_table_one_rows_and_the_paper():
 
 def test_table_two_final_keyframe_or_word_letters():
     lines = table_two([Run("exp-a", NOPLAN, "experiment"), Run("workspace", VIDEO)]).splitlines()
-    assert lines[2] == "| chance (a letter and a color at random) | any | any | n/a | n/a | 16.67 | 3.85 | 0.64 |"
-    # a run saved before slot counts were recorded: the percentages alone (keyframe 4)
-    assert lines[3] == ("| See-PP (ECSM) | random | keyframe | workspace | constrained, true objects | 34.00 | 9.00 "
-                        "| 5.00 |")
-    assert lines[4] == "| SVG-LP | random | keyframe | exp-a | none: told no plan | n/a | 1.50 | n/a |"
+    assert lines[2] == ("| chance (a letter and a color at random) | any | any | n/a | n/a | 16.67 | 3.85 | 0.64 | n/a "
+                        "| n/a | n/a |")
+    # runs evaluated before the judge: its columns say so, the OCR's reading as scored then (keyframe 4)
+    assert lines[3] == ("| See-PP (ECSM) | random | keyframe | workspace | constrained, true objects | not re-judged | "
+                        "not re-judged | not re-judged | not re-judged | 5.00 (failed plans left out) | n/a |")
+    assert lines[4] == ("| SVG-LP | random | keyframe | exp-a | none: told no plan | not re-judged | not re-judged | "
+                        "not re-judged | not re-judged | 1.50 | n/a |")
     assert f"| {PAPER_TABLE_II['ecsm']['color']:.3f}" in "\n".join(lines)
 
 
-def test_table_two_intervals_baselines_and_what_fed_the_planner():
-    lines = table_two([Run("workspace", NOW)]).splitlines()
+def _board(letter, color, both, slots=8, failed=0):
+    return {"slots": slots, "failed_slots": failed, "letter": letter, "color": color, "both": both}
+
+
+JUDGED = copy.deepcopy(NOW)
+JUDGED["ocr_vs_plan"]["final_board"] = {"by_ocr": _board(50.0, 100.0, 50.0), "by_judge": _board(75.0, 100.0, 75.0),
+                                        "readers_agree": {"slots": 8, "percent": 75.0}}
+JUDGED["copy_initial"]["final_board"] = {"by_ocr": _board(0.0, 0.0, 0.0), "by_judge": _board(0.0, 0.0, 0.0),
+                                         "readers_agree": {"slots": 8, "percent": 100.0}}
+JUDGED["pipelines"]["free_true_objects"]["final_board"] = {  # one of 3 plans failed: its 4 slots count wrong
+    "by_ocr": _board(50.0, 50.0, 25.0, 12, 4), "by_judge": _board(50.0, 50.0, 25.0, 12, 4),
+    "readers_agree": {"slots": 8, "percent": 100.0}}
+JUDGED["ocr_vs_plan"]["final_board"]["by_judge_per_keyframe"] = CURVE
+JUDGED["readers"] = {"ground_truth_final": {"by_ocr": _board(100.0, 100.0, 100.0), "by_judge": _board(100.0, 100.0, 87.5)}}
+
+
+def test_table_two_the_judge_its_ceiling_the_ocr_and_their_agreement():
+    lines = table_two([Run("workspace", JUDGED)]).splitlines()
     assert lines[3] == ("| copy the initial frame (no model) | random | keyframe | from workspace | constrained, true "
-                        "objects | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 |")
+                        "objects | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 | 0.00 [0.00, 32.44] of 8 | "
+                        "87.50 [52.91, 97.76] of 8 | 0.00 [0.00, 32.44] of 8 | 100.00 [67.56, 100.00] of 8 |")
     assert lines[4] == ("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | constrained, true objects "
-                        "| 100.00 [67.56, 100.00] of 8 | 50.00 [21.52, 78.48] of 8 | 50.00 [21.52, 78.48] of 8 |")
+                        "| 100.00 [67.56, 100.00] of 8 | 75.00 [40.93, 92.85] of 8 | 75.00 [40.93, 92.85] of 8 | "
+                        "87.50 [52.91, 97.76] of 8 | 50.00 [21.52, 78.48] of 8 | 75.00 [40.93, 92.85] of 8 |")
     assert lines[5] == ("| See-PP copy (ECSM + copy head) | random | keyframe | workspace | free, true objects "
-                        "| 100.00 [67.56, 100.00] of 8 | 50.00 [21.52, 78.48] of 8 | 25.00 [7.15, 59.07] of 8 |")
+                        "| 50.00 [25.38, 74.62] of 12 | 50.00 [25.38, 74.62] of 12 | 25.00 [8.89, 53.23] of 12 (4 slots "
+                        "of failed plans) | 87.50 [52.91, 97.76] of 8 | 25.00 [8.89, 53.23] of 12 | "
+                        "100.00 [67.56, 100.00] of 8 |")
 
 
 def test_table_one_has_the_copy_initial_baseline_and_spreads():
@@ -133,17 +156,29 @@ def test_table_three_has_each_way_of_choosing_with_intervals_for_each_run_with_a
             "imagined_k8": 7, "any_valid_k8": 10}
     files = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12, seen=9, rescued_lost=(6, 1))).encode()}
     lines = table_three([Run("workspace", NOW, read=files.get), Run("exp-a", NOPLAN, "experiment")]).splitlines()
-    assert lines[0] == ("| model | split | run | scenes | free plan alone, K = 1 % | symbolic check, K = 4 % | "
-                        "imagination check, K = 4 % | ceiling: a valid plan among K, K = 4 % | symbolic check, K = 8 % "
+    assert lines[0] == ("| model | split | run | loop's reader | scenes | free plan alone, K = 1 % | symbolic check, K = 4 % "
+                        "| imagination check, K = 4 % | ceiling: a valid plan among K, K = 4 % | symbolic check, K = 8 % "
                         "| imagination check, K = 8 % | ceiling: a valid plan among K, K = 8 % | imagined = executed "
-                        "board % | objects seen exactly % | rescued / lost against the free plan, K = 8 |")
+                        "board % | objects seen exactly % | imagination vs free plan, K = 8: only one / only the other, "
+                        "exact McNemar | imagination vs symbolic check, K = 8 |")
     assert len(lines) == 3  # the run without metrics/spell.json has no row
-    assert lines[2] == ("| See-PP copy (ECSM + copy head) | random | workspace | 10 | 20.00 [5.67, 50.98] | "
-                        "50.00 [23.66, 76.34] | 40.00 [16.82, 68.73] | 60.00 [31.27, 83.18] | 80.00 [49.02, 94.33] | "
-                        "70.00 [39.68, 89.22] | 100.00 [72.25, 100.00] | 75.00 [46.77, 91.11] of 12 | "
-                        "90.00 [59.58, 98.21] | 6 / 1 |")
+    row = ("| See-PP copy (ECSM + copy head) | random | workspace | OCR | 10 | 20.00 [5.67, 50.98] | "
+           "50.00 [23.66, 76.34] | 40.00 [16.82, 68.73] | 60.00 [31.27, 83.18] | 80.00 [49.02, 94.33] | "
+           "70.00 [39.68, 89.22] | 100.00 [72.25, 100.00] | 75.00 [46.77, 91.11] of 12 | 90.00 [59.58, 98.21] | ")
+    assert lines[2] == row + "6 / 1, p not computed | n/a |"  # saved before the paired tests
     saved_before = {"metrics/spell.json": json.dumps(_spell(ways, 9, 12)).encode()}
-    assert table_three([Run("workspace", NOW, read=saved_before.get)]).splitlines()[2].endswith(" of 12 | n/a | n/a |")
+    assert table_three([Run("workspace", NOW, read=saved_before.get)]).splitlines()[2].endswith(
+        " of 12 | n/a | n/a | n/a |")
+    # today's spell stage: the paired tests, and the loop again with the judge as its reader
+    spell = _spell(ways, 9, 12, seen=9, rescued_lost=(6, 1))
+    spell["paired"] = {"imagined_k8_vs_free_plan": mcnemar_exact([1] * 7 + [0] * 3, [1] * 2 + [0] * 8),
+                       "imagined_k8_vs_symbolic_k8": mcnemar_exact([1] * 7 + [0] * 3, [1] * 8 + [0] * 2)}
+    spell["judge_as_reader"] = {key: spell[key] for key in ("success", "seen", "against_free_plan", "paired",
+                                                            "fidelity")}
+    files = {"metrics/spell.json": json.dumps(spell).encode()}
+    lines = table_three([Run("workspace", NOW, read=files.get)]).splitlines()
+    assert lines[2] == row + "5 / 0, p = 0.062: no significant difference | 0 / 1, p = 1.000: no significant difference |"
+    assert lines[3] == lines[2].replace("| OCR |", "| judge |")
     assert "## Table III" in tables_markdown([Run("workspace", NOW, read=files.get)], [])
 
 
@@ -185,10 +220,12 @@ def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
     monkeypatch.setattr(matplotlib.axes.Axes, "axhline", lambda self, y, **k: chance.append(round(y, 2))
                         or axhline(self, y, **k))
     unseen = {**copy.deepcopy(VIDEO), "split": "unseen"}
-    runs = [Run("workspace", NOW), Run("exp", unseen, "experiment"), Run("exp2", NOPLAN, "experiment")]
+    runs = [Run("workspace", JUDGED), Run("exp", unseen, "experiment"), Run("exp2", NOPLAN, "experiment")]
     keyframe_figure(runs, tmp_path / "fig.png")
-    # 3 panels; SVG-LP has no plan; the run saved before slot counts has no error bars
-    assert [label for label, _ in drawn] == ["See-PP copy (ECSM + copy head), random", "See-PP (ECSM), unseen"] * 3
+    # 3 panels; SVG-LP has no plan; the run saved before slot counts has no error bars; the judge's curve where a
+    # run was judged, the OCR's (said so) where not
+    assert [label for label, _ in drawn] == ["See-PP copy (ECSM + copy head), random",
+                                             "See-PP (ECSM), unseen (the OCR: not re-judged)"] * 3
     assert drawn[1][1] is None and drawn[0][1] == [65.76, 48.99, 39.03, 32.44]
     assert chance == [16.67, 3.85, 0.64]
     with Image.open(tmp_path / "fig.png") as image:
@@ -371,3 +408,22 @@ def test_the_committed_metric_files_hold_numbers_only():
         words = {key: value for key, value in leaves.items() if isinstance(value, str)}
         assert not words, f"{name} holds words: {words}"
         assert (REPO / about_path(name)).is_file()
+
+
+def test_model_against_model_is_a_paired_bootstrap_over_the_videos_both_scored():
+    from seepp.report.paired_table import paired_table
+
+    def per_video(hits):
+        return json.dumps({"videos": [{"video_id": f"v{i:05d}", "judge": {"hits": h, "slots": 8}}
+                                      for i, h in enumerate(hits)]}).encode()
+
+    better = {"metrics/video_per_video.json": per_video([8, 7, 8, 8, 6, 8, 7, 8] * 5)}
+    worse = {"metrics/video_per_video.json": per_video([2, 1, 0, 3, 1, 0, 2, 1] * 5 + [8])}  # one video more
+    runs = [Run("workspace", JUDGED, read=better.get), Run("ecsm-random", VIDEO, "saved", read=worse.get)]
+    lines = paired_table(runs).splitlines()
+    assert len(lines) == 3 and lines[2].startswith(
+        "| random | See-PP copy (ECSM + copy head) (workspace) | See-PP (ECSM) (ecsm-random) | 40 | +78.12 [")  # 93.75 % against 15.62 %
+    assert lines[2].endswith("| 0.0000 | first better |")
+    assert paired_table(runs[:1]) is None  # one judged run per split: nothing to compare
+    unjudged = [Run("workspace", JUDGED, read=better.get), Run("ecsm-random", VIDEO, "saved")]
+    assert paired_table(unjudged) is None  # a run evaluated before the per-video records

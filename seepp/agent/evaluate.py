@@ -13,6 +13,7 @@ from seepp.agent.spell import Candidate, best_accepted, distinct_plans, imagined
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import Action, board_word
 from seepp.core.numbers import percent
+from seepp.core.stats import mcnemar_exact
 from seepp.core.plans import ground, is_valid
 from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
@@ -31,6 +32,8 @@ HOW = {
                          "the other way (lost), each lost scene with what to replay it by: seepp spell \"Spell the word "
                          "WORD\" --scene VIDEO_ID --sample-seed SAMPLE_SEED --k K",
     "seen": "test scenes whose initial frame's OCR inventory is the scene's objects exactly (letter and color, as sets)",
+    "paired": "exact two-sided McNemar test on the same test scenes: first_only, second_only the scenes only the "
+              "first (second) way spells; p above 0.05 is no significant difference",
     "fidelity": "over the plans executed (each choice above), how often the OCR's reading of the imagined final "
                 "board equals pybullet's final board: letter and color in every slot (board), letters (word)",
 }
@@ -104,6 +107,13 @@ def _add(total: dict, scene: dict) -> dict:
     return total
 
 
+def paired_tests(outcomes: dict[str, list[int]], checks: tuple[int, ...]) -> dict:
+    """The exact McNemar test of each comparison the report draws, on the same test scenes."""
+    pairs = [(f"imagined_k{n}", "free_plan") for n in checks] + [(f"imagined_k{n}", f"symbolic_k{n}") for n in checks]
+    pairs += [(f"symbolic_k{n}", "free_plan") for n in checks]
+    return {f"{a}_vs_{b}": mcnemar_exact(outcomes[a], outcomes[b]) for a, b in pairs} | {"how": HOW["paired"]}
+
+
 def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
                       checks: tuple[int, ...], seed: int, advance=lambda n=1: None, workers: int = 1) -> dict:
     """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json. Test scene i
@@ -116,6 +126,7 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
     total = {}
     for scene in scenes:
         _add(total, scene)
+    outcomes = {way: [scene["successes"][way] for scene in scenes] for way in ways}
     successes, acted, fidelity = total["successes"], total["acted"], total["fidelity"]
     rescued, lost = total["rescued"], total["lost"]
     n_videos = len(test_videos)
@@ -128,6 +139,7 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
         "seen": {"exact": percent(total["seen_exact"], n_videos), "scenes": total["seen_exact"], "how": HOW["seen"]},
         "against_free_plan": {f"imagined_k{n}": {"rescued": rescued[n], "lost": len(lost[n]), "lost_scenes": lost[n]}
                               for n in checks} | {"how": HOW["against_free_plan"]},
+        "paired": paired_tests(outcomes, checks),
         "fidelity": {"plans": fidelity["plans"], "board": percent(fidelity["board"], fidelity["plans"]),
                      "board_matches": fidelity["board"], "word": percent(fidelity["word"], fidelity["plans"]),
                      "word_matches": fidelity["word"], "how": HOW["fidelity"]},

@@ -20,11 +20,11 @@ from __future__ import annotations
 import numpy as np
 
 from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, GrammarError, execute_plan, parse_action
-from seepp.core.numbers import percent
 from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
-from seepp.evaluation.plan_scores import final_letters, keyframe_counts, percentages
+from seepp.evaluation.plan_scores import board_counts, final_percentages, planned_boards
+from seepp.evaluation.tally import ReadingTally
 from seepp.evaluation.records import HIGHER_IS_BETTER
 from seepp.video.data import read_sequences
 from seepp.video.imagine import imagine
@@ -84,6 +84,18 @@ def summarize(per_video: list[dict[str, np.ndarray]]) -> dict:
     return out
 
 
+READERS_HOW = (
+    "final_board: the final imagined keyframe against the plan's final board (told no plan: its letters against the "
+    "word's), every test item counted (a plan that did not parse or execute: its slots wrong); by_judge: the "
+    "independent judge (models/judge: trained on fresh rendered scenes alone, no copied letter, no model output, "
+    "no test or validation scene), the headline; by_ocr: the OCR, the loop's reader (trained with letters drawn as "
+    "ecsm_copy draws them); readers_agree: slots the two read alike; ground_truth_final: each reader on the true "
+    "final keyframes of the same test videos, its ceiling")
+
+PER_VIDEO_HOW = ("per test video, along the headline plan: the final-board slots each reader read right (letter and "
+                 "color; told no plan, the letter) over every sample, a failed plan's slots counted wrong: the unit "
+                 "the report's paired bootstrap between models resamples")
+
 # What the planner is given and how it decodes, for each way the pipeline is scored.
 FEEDS = {
     "constrained_true_objects": ("grammar-constrained decoding, given the scene's true objects", True, False),
@@ -100,54 +112,30 @@ def read_samples(reader, videos: np.ndarray, keyframes: list[int]) -> list[list]
     return [readings[s * len(keyframes):(s + 1) * len(keyframes)] for s in range(len(videos))]
 
 
-class _Tally:
-    """The OCR's readings of one feed's imagined keyframes, summed over test videos."""
-
-    def __init__(self):
-        self.counts, self.finals, self.unplanned, self.unexecutable = [], [], 0, 0
-
-    def add(self, readings: list[list], plan, word: str) -> None:
-        """readings: per sample, the OCR's readings of its keyframes (`read_samples`)."""
-        for sample in readings:
-            if plan is not None:
-                self.counts.append(keyframe_counts([r.board for r in sample[1:]], plan))
-            self.finals.append(final_letters(sample[-1].board, word))
-
-    def merge(self, other: _Tally) -> None:
-        self.counts += other.counts
-        self.finals += other.finals
-        self.unplanned += other.unplanned
-        self.unexecutable += other.unexecutable
-
-    def curve(self) -> list[dict]:
-        return [{"keyframe": k + 1, **{key: row[key] for key in ("slots", "letter", "color", "both")}}
-                for k in range(N_SLOTS) for row in [percentages([c[k] for c in self.counts])]]
-
-    def scores(self, how: str) -> dict:
-        return {"how": how, "per_keyframe": self.curve() if self.counts else "n/a",
-                "all_keyframes": percentages([c for video in self.counts for c in video]) if self.counts else "n/a",
-                "plans_not_parsed": self.unplanned,
-                "plans_not_executable": self.unexecutable,  # free decoding: a step that cannot be done (left out)
-                "final_frame_letter": {"slots": N_SLOTS * len(self.finals),
-                                       "accuracy": percent(sum(self.finals), N_SLOTS * len(self.finals))}}
-
-
-def _tallies(predictor) -> dict[str, _Tally]:
+def _tallies(predictor) -> dict[str, ReadingTally]:
     """One per feed; a model told no plan is scored on the headline alone."""
-    return {name: _Tally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: _Tally()}
+    return {name: ReadingTally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: ReadingTally()}
+
+
+def _ceiling(reader, truth: np.ndarray, truth_plan) -> dict:
+    """A reader on the true final keyframe, against the true final board: its ceiling on this video."""
+    return board_counts(planned_boards(truth_plan)[-1], reader.read(truth[None])[0].board)
 
 
 def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, n_samples: int, sample_seed: int,
-                    lpips: Lpips | None, vdp: ColorVideoVdp, keep_sample: bool) -> dict:
+                    lpips: Lpips | None, vdp: ColorVideoVdp, keep_sample: bool, judge=None) -> dict:
     """One test video, truth [T, H, W, 3] -> its scores and its feeds' tallies (merged by `evaluate_model`)."""
-    feeds, copy_tally = _tallies(predictor), _Tally()
+    feeds, copy_tally = _tallies(predictor), ReadingTally()
     keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
     truth_plan = [parse_action(text) for text in video["plan"]]
+    ceiling = {"by_ocr": _ceiling(reader, truth[keyframes[-1]], truth_plan)}
+    if judge is not None:
+        ceiling["by_judge"] = _ceiling(judge, truth[keyframes[-1]], truth_plan)
     imagined = imagine(predictor, truth[0], video["task"], truth_plan, n_samples, sample_seed)
     # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
     # the constrained one), so each distinct plan is imagined once.
     imagined_along = {tuple(truth_plan): imagined}
-    read_along = {}  # the OCR's readings of each plan's imagined keyframes: the feeds' plans mostly agree
+    read_along, judged_along = {}, {}  # the readers' readings of each plan's imagined keyframes: the feeds' plans mostly agree
     # a plan depends on the objects as a set (the prompt lists them sorted): the OCR's inventory, when
     # right, plans as the true objects do
     plans_for = {}
@@ -168,12 +156,12 @@ def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, 
                 (plans_for[asked],) = planner.plan(video["word"], objects, constrained=constrained)
             plan = plans_for[asked]
             if plan is None:
-                tally.unplanned += 1
+                tally.fail(n_samples, unparsed=True)
                 continue
             try:
                 execute_plan(plan)
             except GrammarError:  # e.g. the same letter placed twice: there is no planned board to score
-                tally.unexecutable += 1
+                tally.fail(n_samples, unparsed=False)
                 continue
         headline_plan = plan if name == HEADLINE_FEED else headline_plan
         # a model told no plan imagines the same frames whatever the plan: reuse them
@@ -182,33 +170,35 @@ def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, 
         key = tuple(plan) if plan else tuple(truth_plan)
         if key not in read_along:
             read_along[key] = read_samples(reader, imagined_along[key], keyframes)
-        tally.add(read_along[key], plan, video["word"])
+            judged_along[key] = read_samples(judge, imagined_along[key], keyframes) if judge else None
+        tally.add(read_along[key], plan, video["word"], judged_along[key])
     if headline_plan is not None or not predictor.needs_plan:
-        copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"])
+        copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"],
+                       read_samples(judge, copy, keyframes) if judge else None)
     sample = None
     if keep_sample:
         planned = [a.text for a in headline_plan] if headline_plan else None
         sample = {"video_id": video["video_id"], "task": video["task"], "truth": truth,
                   "imagined": imagined[0], "true_plan": video["plan"], "plan": planned}
     return {"scores": scores, "per_video": per_video, "copy_per_video": copy_per_video, "feeds": feeds,
-            "copy_tally": copy_tally, "sample": sample}
+            "copy_tally": copy_tally, "sample": sample, "ceiling": ceiling}
 
 
 def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, n_samples: int, seed: int,
-                   lpips: Lpips | None, advance=lambda n=1: None,
-                   workers: int = 1) -> tuple[dict, list[dict], list[dict]]:
+                   lpips: Lpips | None, advance=lambda n=1: None, workers: int = 1,
+                   judge=None) -> tuple[dict, list[dict], list[dict]]:
     """-> (metrics, per-keyframe curve rows, a few samples for GIFs). Test video i imagines from seed + i, so
     `workers` (seepp.core.workers) changes no score."""
     data = read_sequences(frames, test_videos, predictor.mode)
     vdp = ColorVideoVdp(frames_per_second=2 if predictor.mode == "keyframe" else 2 * predictor.steps_per_action)
     results = map_forked(lambda i: _evaluate_video(
         predictor, reader, planner, test_videos[i], data.frames[i].permute(0, 2, 3, 1).numpy(), n_samples, seed + i,
-        lpips, vdp, keep_sample=i < 3), len(test_videos), workers, advance)
+        lpips, vdp, keep_sample=i < 3, judge=judge), len(test_videos), workers, advance)
     per_frame = [r["scores"] for r in results]
     per_video = [r["per_video"] for r in results]
     copy_per_video = [r["copy_per_video"] for r in results]
     samples = [r["sample"] for r in results if r["sample"] is not None]
-    feeds, copy_tally = _tallies(predictor), _Tally()
+    feeds, copy_tally = _tallies(predictor), ReadingTally()
     for r in results:
         for name, tally in r["feeds"].items():
             feeds[name].merge(tally)
@@ -217,6 +207,9 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
     curve = [{"keyframe": k + 1, **{key: None for key in ("letter", "color", "both")}} for k in range(N_SLOTS)]
     if headline.counts:
         curve = [{key: row[key] for key in ("keyframe", "letter", "color", "both")} for row in headline.curve()]
+    if headline.judge_counts:  # the judge's beside the OCR's
+        curve = [row | {f"judge_{key}": judged[key] for key in ("letter", "color", "both")}
+                 for row, judged in zip(curve, headline.curve(headline.judge_counts))]
     image = summarize(per_video)
     image["per_frame"] = per_frame_means(per_frame)
     image["how"] = HOW
@@ -241,5 +234,15 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
             "image_vs_truth": {k: v for k, v in summarize(copy_per_video).items() if k != "best_of_n"},
             **copy_tally.scores(plan_how if told else "n/a: this model is told no plan"),
         },
+        "readers": _readers(results, judge is not None),
+        "per_video": [{"video_id": video["video_id"], **r["feeds"][HEADLINE_FEED].per_video()}
+                      for video, r in zip(test_videos, results)],
     }
     return metrics, curve, samples
+
+
+def _readers(results: list[dict], judged: bool) -> dict:
+    """What each reader reads on the true final keyframes of the same test videos: its ceiling."""
+    readers = ("by_ocr", "by_judge") if judged else ("by_ocr",)
+    return {"how": READERS_HOW, "ground_truth_final": {
+        name: final_percentages([r["ceiling"][name] for r in results]) for name in readers}}

@@ -8,7 +8,8 @@ metrics diff`. `.ci/floors.yaml` holds the rules, each of which fails the check 
 - `exact`: values that must equal the baseline's (the rendered data's content hash: rendering
   is deterministic, so any change to it must come with a new baseline);
 - `ci`: learning floors for the run just made: a number (the value must reach it), or
-  `{max: X}`, or `{below: OTHER_KEY, by: F}` (at most (1 - F) times the other value);
+  `{max: X}`, `{below: OTHER_KEY, by: F}` (at most (1 - F) times the other value), or
+  `{at_most: OTHER_KEY, margin: M}` (no more than M above the other value: the other is non-inferior);
 - `tolerance`: how far a metric of the run may fall (`drop`) or rise (`rise`) from the
   baseline's; keys may be shell patterns (`clean.board.*.both`);
 - `committed`: floors for the default-profile results as committed (read from HEAD).
@@ -108,6 +109,11 @@ def broken_floors(floors: dict, metrics: dict, where: str) -> list[str]:
                 if limit is None or value > limit:
                     broken.append(f"{where}: {name} {key} = {value}, not below {rule['below']} = {other} "
                                   f"by {rule.get('by', 0.0):.0%}")
+            elif isinstance(rule, dict) and "at_most" in rule:  # non-inferiority: the other no worse by more than M
+                other = metrics[name].get(rule["at_most"])
+                if not is_number(other) or value > other + rule.get("margin", 0.0):
+                    broken.append(f"{where}: {name} {key} = {value}, above {rule['at_most']} = {other} "
+                                  f"by more than its margin {rule.get('margin', 0.0)}")
             elif isinstance(rule, dict) and "max" in rule:
                 if value > rule["max"]:
                     broken.append(f"{where}: {name} {key} = {value}, above its ceiling {rule['max']}")

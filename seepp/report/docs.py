@@ -2,7 +2,7 @@
 
 A generated block sits between `<!-- generated from metrics/tables.md: NAME -->` and
 `<!-- end generated -->`, where NAME is `headline` (the README's summary) or one of
-tables.md's headings up to its colon (`Table II` is "Table II: the OCR on ..."). `seepp docs` rewrites the
+tables.md's headings up to its colon (`Table II` is "Table II: the final imagined keyframe ..."). `seepp docs` rewrites the
 blocks after the report stage has run; a test fails while a block differs from what it would write.
 """
 
@@ -16,7 +16,7 @@ from seepp.core.errors import SeeppError
 BLOCK = re.compile(r"(<!-- generated from metrics/tables\.md: (?P<name>[^>]+?) -->\n)(?P<body>.*?)(<!-- end generated -->)",
                    re.DOTALL)
 DOCUMENTS = ("README.md", "docs/*.md")
-# The headline: the OCR on each model's final imagined board, along the constrained plan (or none, for the
+# The headline: the judge on each model's final imagined board, along the constrained plan (or none, for the
 # models that take no plan), on both splits; chance and the paper's rows beside them.
 HEADLINE_FED = ("constrained, true objects", "none: told no plan", "n/a", "blind GPT-2-medium")
 
@@ -44,11 +44,16 @@ def cells(line: str) -> list[str]:
     return [cell.strip() for cell in line.strip().strip("|").split("|")]
 
 
+HEADLINE_COLUMNS = ("model", "split", "planner fed", "letter %", "letter & color %",
+                    "judge's ceiling: the true final keyframe %", "OCR (the loop's reader), letter & color %")
+
+
 def headline(tables: str) -> list[str]:
-    """Table II cut to its headline: model, split, letter %, letter & color % of the final imagined board."""
+    """Table II cut to its headline: model, split, the judge's letter % and letter & color % of the final imagined
+    board, its ceiling, and the OCR's letter & color % beside it."""
     header, _, *rows = (cells(line) for line in table(tables, "Table II"))
-    at = {name: header.index(name) for name in ("model", "split", "planner fed", "letter %", "letter & color %")}
-    out = ["| model | split | planner fed | letter % | letter & color % |", "|---|---|---|---|---|"]
+    at = {name: header.index(name) for name in HEADLINE_COLUMNS}
+    out = ["| " + " | ".join(HEADLINE_COLUMNS) + " |", "|" + "---|" * len(HEADLINE_COLUMNS)]
     for row in rows:
         if row[at["planner fed"]] in HEADLINE_FED:
             out.append("| " + " | ".join(row[at[name]] for name in at) + " |")

@@ -12,11 +12,18 @@ from seepp.data.manifest import VIDEOS_FILE, read_videos
 from seepp.data.splits import train_test
 from seepp.evaluation.records import split_rows
 from seepp.report.runs import NAMES, Run, distinct_runs
-from seepp.report.tables import CHANCE, wilson
+from seepp.core.stats import wilson
+from seepp.report.tables import CHANCE
+
+def judged_curve(scores: dict) -> tuple[list | str, str]:
+    """The per-keyframe curve against the plan by the judge, where the run was judged, else by the OCR."""
+    judged = (scores.get("final_board") or {}).get("by_judge_per_keyframe")
+    return (judged, "judge") if isinstance(judged, list) else (scores.get("per_keyframe"), "ocr")
+
 
 def keyframe_figure(runs: list[Run], path) -> None:
-    """The paper's Fig. 5: per keyframe, the OCR's color, letter and letter & color accuracy
-    against the plan, a line per evaluated run that has a plan."""
+    """The paper's Fig. 5: per keyframe, the judge's color, letter and letter & color accuracy
+    against the plan (the OCR's for runs evaluated before the judge), a line per evaluated run that has a plan."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -25,7 +32,7 @@ def keyframe_figure(runs: list[Run], path) -> None:
     figure, axes = plt.subplots(1, 3, figsize=(10, 3.4), sharey=True)
     for axis, (key, title) in zip(axes, (("color", "Color"), ("letter", "Letter"), ("both", "Letter & color"))):
         for run in distinct_runs(runs):
-            curve = run.video["ocr_vs_plan"]["per_keyframe"]
+            curve, reader = judged_curve(run.video["ocr_vs_plan"])
             if isinstance(curve, list):
                 model, split, mode = run.key
                 x, y = [row["keyframe"] for row in curve], [row[key] for row in curve]
@@ -36,12 +43,13 @@ def keyframe_figure(runs: list[Run], path) -> None:
                     error = [[v - low for v, (low, _) in zip(y, intervals)],
                              [high - v for v, (_, high) in zip(y, intervals)]]
                 axis.errorbar(x, y, yerr=error, marker="o", capsize=3,
-                              label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}"))
+                              label=f"{NAMES.get(model, model)}, {split}" + ("" if mode == "keyframe" else f", {mode}")
+                              + ("" if reader == "judge" else " (the OCR: not re-judged)"))
         axis.axhline(CHANCE[key], color="gray", linestyle=":", label="chance" if key == "color" else None)
         axis.set(title=title, xlabel="keyframe", xticks=list(range(1, N_SLOTS + 1)), ylim=(0, 100))
         axis.grid(alpha=0.3)
     axes[0].set_ylabel("% of planned objects")
-    figure.suptitle("The OCR on imagined keyframes against the plan (planner: constrained decoding, true objects; "
+    figure.suptitle("The judge on imagined keyframes against the plan (planner: constrained decoding, true objects; "
                     "bars: 95 % Wilson intervals)", fontsize=9)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=8)

@@ -4,8 +4,11 @@ paper's own rows, each with its baselines, chance levels and 95 % Wilson interva
 from __future__ import annotations
 
 from seepp.core.grammar import COLORS, LETTERS
-from seepp.core.paths import SPELL_METRICS, TRAIN_METRICS
+from seepp.core.paths import TRAIN_METRICS
+from seepp.core.stats import wilson
 from seepp.evaluation.records import HIGHER_IS_BETTER
+from seepp.report.loop_table import table_three
+from seepp.report.paired_table import paired_table
 from seepp.report.runs import NAMES, Run, distinct_runs
 
 # The paper's Table I (keyframe prediction; its MSE and PSNR cannot both be per pixel in
@@ -25,17 +28,6 @@ PAPER_TABLE_II = {
 }
 PAPER_SPLIT = "random"  # the paper's tables are on its random split
 CHANCE = {"color": 100 / len(COLORS), "letter": 100 / len(LETTERS), "both": 100 / (len(COLORS) * len(LETTERS))}
-
-
-def wilson(hits: int, total: int, z: float = 1.96) -> tuple[float, float] | None:
-    """The 95 % Wilson score interval of hits/total, in percent to 2 places (None where nothing was counted):
-    unlike the normal approximation it stays inside 0..100 and is honest at 0 or all hits of few slots."""
-    if not total:
-        return None
-    p = hits / total
-    centre = (p + z * z / (2 * total)) / (1 + z * z / total)
-    half = z / (1 + z * z / total) * (p * (1 - p) / total + z * z / (4 * total * total)) ** 0.5
-    return round(100 * max(0.0, centre - half), 2), round(100 * min(1.0, centre + half), 2)
 
 
 def _number(value, digits: int) -> str:
@@ -116,31 +108,56 @@ def _final_cells(scores: dict) -> list[str]:
 
 FEED_NAMES = {"constrained_true_objects": "constrained, true objects", "free_true_objects": "free, true objects",
               "constrained_read_objects": "constrained, objects read from pixels"}
+NOT_JUDGED = "not re-judged"  # a run evaluated before the judge existed
+
+
+def _judge_cells(scores: dict, ceiling: dict | None, told: bool) -> list[str]:
+    """The judge's final board (color, letter, letter & color; every test item counted), its ceiling on the
+    true final keyframes, the OCR's letter & color and the slots the two read alike; a run evaluated before
+    the judge: the OCR's final keyframe alone, as it was scored then (plans that failed left out)."""
+    board = scores.get("final_board")
+    keys = ("color", "letter", "both") if told else ("letter",)
+    if not isinstance(board, dict) or "by_judge" not in board:
+        ocr = _final_cells(scores)[2 if told else 1]
+        return [NOT_JUDGED] * 4 + [f"{ocr} (failed plans left out)" if told else ocr, "n/a"]
+    judged, ocr = board["by_judge"], board["by_ocr"]
+    cells = [_percent_cell(judged, key) if key in keys else "n/a" for key in ("color", "letter", "both")]
+    cells.append(_percent_cell((ceiling or {}).get("by_judge", {}), "both" if told else "letter"))
+    cells.append(_percent_cell(ocr, "both" if told else "letter"))
+    agree = board["readers_agree"]
+    cells.append(_percent_cell({"slots": agree["slots"], "p": agree["percent"]}, "p"))
+    failed = judged.get("failed_slots")
+    if failed:
+        cells[2 if told else 1] += f" ({failed} slots of failed plans)"
+    return cells
 
 
 def table_two(runs: list[Run]) -> str:
-    lines = ["| model | split | mode | run | planner fed | color % | letter % | letter & color % |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| model | split | mode | run | planner fed | color % | letter % | letter & color % | judge's ceiling: "
+             "the true final keyframe % | OCR (the loop's reader), letter & color % | readers agree, slots % |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     lines.append("| chance (a letter and a color at random) | any | any | n/a | n/a | "
-                 + " | ".join(f"{CHANCE[key]:.2f}" for key in ("color", "letter", "both")) + " |")
+                 + " | ".join(f"{CHANCE[key]:.2f}" for key in ("color", "letter", "both")) + " | n/a | n/a | n/a |")
     for split, run in _copy_initial_runs(runs).items():
+        ceiling = run.video.get("readers", {}).get("ground_truth_final")
         lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | "
                      f"{FEED_NAMES['constrained_true_objects']} | "
-                     + " | ".join(_final_cells(run.video["copy_initial"])) + " |")
+                     + " | ".join(_judge_cells(run.video["copy_initial"], ceiling, True)) + " |")
     for run in distinct_runs(runs):
         model, split, mode = run.key
         told = isinstance(run.video["ocr_vs_plan"].get("per_keyframe"), list)
+        ceiling = run.video.get("readers", {}).get("ground_truth_final")
         scores = {**run.video["ocr_vs_plan"], "final_frame_letter": run.video["final_frame_letter"]}
         feed = FEED_NAMES["constrained_true_objects"] if told else "none: told no plan"
         lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {feed} | "
-                     + " | ".join(_final_cells(scores)) + " |")
+                     + " | ".join(_judge_cells(scores, ceiling, told)) + " |")
         for name, pipeline in run.video.get("pipelines", {}).items():
             lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
-                         + " | ".join(_final_cells(pipeline)) + " |")
+                         + " | ".join(_judge_cells(pipeline, ceiling, True)) + " |")
     for model, row in PAPER_TABLE_II.items():
         cells = [_number(row[k], 3) for k in ("color", "letter", "both")]
         lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | blind GPT-2-medium | "
-                     + " | ".join(cells) + " |")
+                     + " | ".join(cells) + " | n/a | its own OCR | n/a |")
     return "\n".join(lines)
 
 
@@ -166,47 +183,29 @@ def planner_table(planners: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _count_cell(hits: int, total: int) -> str:
-    """hits of total as a percentage with its 95 % Wilson interval."""
-    if not total:
-        return "n/a"
-    low, high = wilson(hits, total)
-    return f"{100 * hits / total:.2f} [{low:.2f}, {high:.2f}]"
-
-
-def table_three(runs: list[Run]) -> str | None:
-    """Table III (beyond the paper): the see-plan-predict-act loop on each run's test scenes
-    (metrics/spell.json); None where no run has one."""
-    spelled = [(run, spell) for run in distinct_runs(runs) if (spell := run.json(str(SPELL_METRICS)))]
-    if not spelled:
-        return None
-    checks = spelled[0][1]["checks"]
-    ways = [("free_plan", "free plan alone, K = 1")] + [
-        (f"{way}_k{k}", f"{label}, K = {k}") for k in checks
-        for way, label in (("symbolic", "symbolic check"), ("imagined", "imagination check"),
-                           ("any_valid", "ceiling: a valid plan among K"))]
-    lines = ["| model | split | run | scenes | " + " | ".join(f"{label} %" for _, label in ways)
-             + f" | imagined = executed board % | objects seen exactly % | rescued / lost against the free plan, "
-               f"K = {max(checks)} |", "|---|---|---|---|" + "---|" * (len(ways) + 3)]
-    for run, spell in spelled:
-        model, split, _ = run.key
-        scores = spell["success"]
-        cells = [_count_cell(scores[way]["successes"], scores[way]["videos"]) if way in scores else "n/a"
-                 for way, _ in ways]
-        fidelity, seen = spell["fidelity"], spell.get("seen")  # runs saved before seen and against_free_plan
-        against = spell.get("against_free_plan", {}).get(f"imagined_k{max(checks)}")
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {run.name} | {spell['test_videos']} | "
-                     + " | ".join(cells) + f" | {_count_cell(fidelity['board_matches'], fidelity['plans'])} of "
-                     f"{fidelity['plans']} | {_count_cell(seen['scenes'], spell['test_videos']) if seen else 'n/a'} | "
-                     + (f"{against['rescued']} / {against['lost']}" if against else "n/a") + " |")
-    return "\n".join(lines)
-
-
 def _metric_notes(runs: list[Run]) -> str:
     """How each image metric was computed, in the evaluate stage's own words (metrics/video.about.json)."""
     how = next((run.video["image_vs_truth"].get("how") for run in runs if run.video["image_vs_truth"].get("how")), {})
     return " ".join(f"{name.upper().replace('_JOD', '')}: {text}." for name, text in how.items()
                     if name in HIGHER_IS_BETTER)
+
+
+TABLE_TWO_NOTE = (
+    "*The planner plans each test task, fed as the row says (constrained: grammar-constrained decoding, which "
+    "writes only valid plans; free: the language model alone; true objects: the scene's own; read from pixels: "
+    "the objects the OCR's inventory reader lists in the initial frame); the model imagines it; the judge reads "
+    "the final keyframe. The judge (models/judge, `judge` stage) is a reader trained on fresh rendered scenes "
+    "alone: no copied or pasted letter, no model's output, no test or validation scene, its epoch chosen on the "
+    "validation sides. Color, letter, letter & color: percent of the planned objects whose slot shows that "
+    "attribute, every test item counted (a plan that did not parse or could not execute counts its slots "
+    "wrong), with the 95 % Wilson interval and the slot count. Models without a plan: percent of the final "
+    "board's 4 slots holding the word's letter (the paper's word-level measure). The judge's ceiling: what it "
+    "reads on the true final keyframes of the same test videos (a model cannot be read higher than its judge "
+    "reads the truth). OCR: the loop's reader, trained with letters drawn as ecsm_copy draws them, so it is no "
+    "judge of ecsm_copy; readers agree: final-board slots the two read alike. Not re-judged: a run evaluated "
+    "before the judge existed, its OCR reading as it was scored then. Chance: a letter (1 in 26) and a color "
+    "(1 in 6) at random. Copy the initial frame: the unchanged initial board read against the plan, which must "
+    "come out near 0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*")
 
 
 def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
@@ -225,34 +224,36 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
         "model trained on; held out: training-split videos it never trained on, scored each epoch to show "
         "overfitting (metrics/train_loss.json). " + _metric_notes(runs) + " The "
         "paper's MSE and PSNR are on scales of its own (PSNR 63.9 dB would be MSE 4e-7 per pixel in [0, 1]).*",
-        "## Table II: the OCR on the final imagined keyframe, against the plan",
+        "## Table II: the final imagined keyframe, read by the independent judge, against the plan",
         table_two(runs),
-        "*The planner plans each test task, fed as the row says (constrained: grammar-constrained decoding, which "
-        "writes only valid plans; free: the language model alone; true objects: the scene's own; read from pixels: "
-        "the objects the OCR's inventory reader lists in the initial frame); the model imagines it; the OCR reads "
-        "the final keyframe. Color, letter, letter & color: percent of the planned objects whose slot shows that "
-        "attribute, with the 95 % Wilson interval and the slot count (runs saved before these were recorded show "
-        "the percentage alone). Models without a plan: percent of the final board's 4 slots holding the word's "
-        "letter (the paper's word-level measure). Chance: a letter (1 in 26) and a color (1 in 6) at random. Copy "
-        "the initial frame: the OCR reading the unchanged initial board against the plan, which must come out near "
-        "0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*",
+        TABLE_TWO_NOTE,
     ]
     spell = table_three(runs)
     if spell:
         parts += ["## Table III (beyond the paper): see, plan, predict, then act", spell,
-                  "*Each test scene from pixels (the `spell` stage): the OCR lists the initial frame's objects, the "
-                  "planner writes K plans by free decoding (the greedy one, then sampled: the first K of the same "
-                  "plans in every column), the model imagines each, and the plan each way chooses is executed by the "
-                  "scripted policy in pybullet on the scene: success when pybullet's board spells the word (95 % "
-                  "Wilson interval). Symbolic check: the first plan valid for the word naming only objects the OCR "
-                  "listed. Imagination check: a plan whose imagined final board the OCR reads as the word and as "
-                  "the plan's own board (letter and color in every slot), the most confident; none accepted is a "
-                  "failure. Ceiling: some plan of the K is valid on the scene's true objects (no check can do better "
-                  "with these plans). Imagined = executed: of the plans executed, how often the OCR's reading of the "
-                  "imagined final board is pybullet's board, letter and color in every slot. Objects seen exactly: "
-                  "scenes whose initial frame the OCR lists right, what every way plans on. Rescued / lost: scenes "
-                  "the imagination check spells and the free plan does not, and the other way (metrics/spell.json "
-                  "names each lost scene and how to replay it with `seepp spell`).*"]
+                  "*Each test scene from pixels (the `spell` stage): the loop's reader lists the initial frame's "
+                  "objects, the planner writes K plans by free decoding (the greedy one, then sampled: the first K of "
+                  "the same plans in every column), the model imagines each, and the plan each way chooses is "
+                  "executed by the scripted policy in pybullet on the scene: success when pybullet's board spells "
+                  "the word (95 % Wilson interval; every test scene counted, a plan that did not parse or was not "
+                  "accepted is a failure). The loop runs once with the OCR as its reader and once with the "
+                  "independent judge in its place. Symbolic check: the first plan valid for the word naming only "
+                  "objects the reader listed. Imagination check: a plan whose imagined final board the reader reads "
+                  "as the word and as the plan's own board (letter and color in every slot), the most confident; "
+                  "none accepted is a failure. Ceiling: some plan of the K is valid on the scene's true objects. "
+                  "Imagined = executed: of the plans executed, how often the reader's reading of the imagined final "
+                  "board is pybullet's board. Objects seen exactly: scenes whose initial frame the reader lists "
+                  "right. The last two columns: scenes only the first way spells / only the second, with the exact "
+                  "two-sided McNemar p on the same scenes; above 0.05 is no significant difference, and no gain is "
+                  "claimed (metrics/spell.json names each scene the imagination check lost and how to replay it "
+                  "with `seepp spell`).*"]
+    paired = paired_table(runs)
+    parts += ["## Model against model, paired", paired or "No split has two runs the judge has read video by video "
+              "yet (runs evaluated before the judge keep no per-video records).",
+              "*On the test videos both runs scored: per video, the percent of its final-board slots (letter and "
+              "color; told no plan, letter) the judge read right over its samples, a failed plan's slots wrong; "
+              "the mean difference with a 95 % paired-bootstrap interval over test videos (10000 draws) and its "
+              "two-sided p; above 0.05 is no significant difference.*"]
     if planners:
         parts += ["## The planner", planner_table(planners),
                   "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "
