@@ -31,13 +31,15 @@ def main():
         for split in ("random", "unseen"):
             keyframes = validation_keyframes(SIDES_DIR, (split,))
             readings = judge.read(keyframes.images)
-            metrics["validation"][split] = {"board": board_scores(readings, keyframes.boards),
-                                            "inventory": inventory_scores(readings, keyframes.scenes)}
+            board, inventory = board_scores(readings, keyframes.boards), inventory_scores(readings, keyframes.scenes)
+            metrics["validation"][split] = {"occupied_slots": board["occupied_slots"],
+                                            "empty_slots_read_empty": board["empty_slots_read_empty"],
+                                            "inventory_exact": inventory["exact_match"]}
         metrics["training"] = training
         run.log_model(JUDGE_DIR)
         run.log_metrics(metrics)
     write_metrics(JUDGE_METRICS, metrics, first=("validation",))
-    summary = ", ".join(f"{split} {m['board']['occupied_slots']['both']}% of {m['board']['occupied_slots']['slots']}"
+    summary = ", ".join(f"{split} {m['occupied_slots']['both']}% of {m['occupied_slots']['slots']}"
                         for split, m in metrics["validation"].items())
     print(f"judge: validation board letters read right (letter & color): {summary}; epoch {training['epoch_kept']}")
 
