@@ -35,7 +35,9 @@ def test_a_changed_table_makes_the_docs_stale_until_rewritten(tmp_path):
     tables = (ROOT / "metrics" / "tables.md").read_text()
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
     shutil.copy(ROOT / "docs" / "results.md", tmp_path / "docs" / "results.md")
-    (tmp_path / "metrics" / "tables.md").write_text(tables.replace("99.49 [99.21, 99.67] of 3728", "12.34 [1, 2] of 3728"))
+    # the headline's letter & color cell of See-PP copy, whatever the committed run scored
+    cell = next(row for row in headline(tables) if row.startswith("| See-PP copy")).split(" | ")[4]
+    (tmp_path / "metrics" / "tables.md").write_text(tables.replace(cell, "12.34 [1, 2] of 3728"))
     assert refresh(tmp_path, write=False) == [tmp_path / "README.md", tmp_path / "docs" / "results.md"]
     assert refresh(tmp_path, write=True) and refresh(tmp_path, write=False) == []
     assert "12.34 [1, 2] of 3728" in (tmp_path / "README.md").read_text()

@@ -10,9 +10,10 @@ from seepp.evaluation.plan_scores import (final_board_counts, final_letters, fin
 
 class ReadingTally:
     """The readers' readings of one feed's imagined keyframes, summed over test videos: the OCR's of every
-    keyframe, the judge's of the final one (where a judge is given)."""
+    keyframe, the judge's of the final one (where a judge is given: `judged`)."""
 
-    def __init__(self):
+    def __init__(self, judged: bool = False):
+        self.judged_by_judge = judged  # a feed whose every plan failed has no reading, yet the judge's slots count
         self.counts, self.finals, self.unplanned, self.unexecutable = [], [], 0, 0
         self.judged, self.judge_counts, self.read_final, self.failed_slots, self.agreeing = [], [], [], 0, 0
 
@@ -48,8 +49,9 @@ class ReadingTally:
 
     def final_board(self) -> dict:
         """The final board by each reader, every test item counted; the judge's is the headline."""
-        board = {"by_ocr": final_percentages(self.read_final, self.failed_slots) if self.read_final else "n/a"}
-        if self.judged:
+        scored = self.read_final or self.failed_slots
+        board = {"by_ocr": final_percentages(self.read_final, self.failed_slots) if scored else "n/a"}
+        if self.judged_by_judge:
             board["by_judge"] = final_percentages(self.judged, self.failed_slots)
             board["by_judge_per_keyframe"] = self.curve(self.judge_counts) if self.judge_counts else "n/a"
             board["readers_agree"] = {"slots": N_SLOTS * len(self.judged),
@@ -60,9 +62,10 @@ class ReadingTally:
         """One video's final-board hits and slots by each reader (letter & color; told no plan, letter), every
         sample and failed plan counted: the unit a paired bootstrap between models resamples."""
         out = {}
-        for name, counts in (("judge", self.judged), ("ocr", self.read_final)):
-            if counts:
-                key = "both" if counts[0]["both"] is not None else "letter"
+        readers = (("judge", self.judged),) * self.judged_by_judge + (("ocr", self.read_final),)
+        for name, counts in readers:
+            if counts or self.failed_slots:
+                key = "both" if not counts or counts[0]["both"] is not None else "letter"
                 out[name] = {"hits": sum(c[key] for c in counts), "slots": sum(c["slots"] for c in counts)
                              + self.failed_slots}
         return out

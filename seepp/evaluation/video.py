@@ -112,9 +112,9 @@ def read_samples(reader, videos: np.ndarray, keyframes: list[int]) -> list[list]
     return [readings[s * len(keyframes):(s + 1) * len(keyframes)] for s in range(len(videos))]
 
 
-def _tallies(predictor) -> dict[str, ReadingTally]:
+def _tallies(predictor, judged: bool) -> dict[str, ReadingTally]:
     """One per feed; a model told no plan is scored on the headline alone."""
-    return {name: ReadingTally() for name in FEEDS} if predictor.needs_plan else {HEADLINE_FEED: ReadingTally()}
+    return {name: ReadingTally(judged) for name in (FEEDS if predictor.needs_plan else (HEADLINE_FEED,))}
 
 
 def _ceiling(reader, truth: np.ndarray, truth_plan) -> dict:
@@ -125,7 +125,7 @@ def _ceiling(reader, truth: np.ndarray, truth_plan) -> dict:
 def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, n_samples: int, sample_seed: int,
                     lpips: Lpips | None, vdp: ColorVideoVdp, keep_sample: bool, judge=None) -> dict:
     """One test video, truth [T, H, W, 3] -> its scores and its feeds' tallies (merged by `evaluate_model`)."""
-    feeds, copy_tally = _tallies(predictor), ReadingTally()
+    feeds, copy_tally = _tallies(predictor, judge is not None), ReadingTally(judge is not None)
     keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
     truth_plan = [parse_action(text) for text in video["plan"]]
     ceiling = {"by_ocr": _ceiling(reader, truth[keyframes[-1]], truth_plan)}
@@ -198,7 +198,7 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
     per_video = [r["per_video"] for r in results]
     copy_per_video = [r["copy_per_video"] for r in results]
     samples = [r["sample"] for r in results if r["sample"] is not None]
-    feeds, copy_tally = _tallies(predictor), ReadingTally()
+    feeds, copy_tally = _tallies(predictor, judge is not None), ReadingTally(judge is not None)
     for r in results:
         for name, tally in r["feeds"].items():
             feeds[name].merge(tally)
