@@ -42,14 +42,20 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
     free.videos_by_letters.repeated.valid_plans: 95  # 95.70 of the 93 test videos whose word repeats a letter (100.0)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
-    clean.inventory.exact_match: 97  # 99.53 filled up to six letters: what the loop starts from (98.37 before; 94.59
-    # with 4 px heat cells, 5 epochs)
+    clean.inventory.exact_match: 97  # 99.44 filled up to six letters, on no test scene of either split (99.53 when it
+    # trained on the unseen split's; 98.37 before; 94.59 with 4 px heat cells, 5 epochs): what the loop starts from
+  metrics/judge.json:  # the independent judge on the validation sides' true keyframes, before it reads any imagined frame
+    validation.random.occupied_slots.both: 99  # 100.0 of 1000 board letters
+    validation.unseen.occupied_slots.both: 99  # 99.7 of 1000, F J Q X learned from its own fresh scenes
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    final_frame_letter.accuracy: 90  # ecsm_copy: 99.70 (95 % Wilson 99.47-99.84 over 3728 slots); chance 1 in 26
+    ocr_vs_plan.final_board.by_judge.both: 96  # the headline: 96.83 of 3728 slots by the judge (its ceiling on the
+    # true final keyframes 100.0; the OCR, the loop's copy-trained reader, 99.28); issue 43's target is 98
+    readers.ground_truth_final.by_judge.both: 99  # the judge's ceiling: 100.0 of 1864 true final-board slots
+    final_frame_letter.accuracy: 90  # ecsm_copy by the OCR: 99.28 over 3728 slots; chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
-    image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.954)
+    image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.956)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
-    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000845 against copying's 0.006399
+    held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000842 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
     success.imagined_k8.success: 95  # 97.85 [96.10, 98.83]: the imagination check at K = 8, issue 20's 95 (96.14 with
     # the acceptance by the word alone, the run before; the floor was 87 until the check passed 95)

@@ -84,6 +84,9 @@ VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must 
 # the tables, Table I's "train videos" column saying what each trained on.
 TRAINING_SET = ("video.held_out",)
 OWN_PARAMS = {"ecsm_copy": ("video.copy",)}  # read by that model alone: a run of another model agrees whatever they say
+# What reads a run, not what made it: a run evaluated before the judge and the fresh sides existed still shares
+# the tables, marked "not re-judged" there.
+READERS = ("sides", "judge")
 
 
 def shared_params(text: bytes | None, model: str | None = None) -> dict | None:
@@ -92,7 +95,7 @@ def shared_params(text: bytes | None, model: str | None = None) -> dict | None:
     if not text:
         return None
     params = yaml.safe_load(text) or {}
-    ignored = VARIED + TRAINING_SET + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
+    ignored = VARIED + TRAINING_SET + READERS + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
     for dotted in ignored:
         *parents, leaf = dotted.split(".")
         node = params
