@@ -53,8 +53,8 @@ def set_key(params: dict, key: str, value) -> dict:
     return out
 
 
-STAGES = ("params", "render", "sides", "manifest", "planner_train", "planner_eval", "ocr", "judge", "text_encoder", "train",
-          "evaluate", "spell", "report")
+STAGES = ("params", "render", "sides", "manifest", "planner_train", "planner_eval", "ocr", "judge", "text_encoder",
+          "train", "evaluate", "spell", "report")
 
 
 @pytest.fixture(scope="module")
