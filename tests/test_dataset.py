@@ -254,6 +254,36 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert sorted(os.listdir(out)) == sorted(os.listdir(tmp_path / "uninterrupted" / "raw"))
 
 
+@pytest.mark.slow
+def test_a_render_stopped_by_sigterm_as_a_stage_leaves_no_temp_folder_and_no_worker(dataset, tmp_path):
+    """SIGTERM (what a stage gets when DVC dies) a 2-worker render run as a stage, once a shard is on disk:
+    it exits at once with its workers, and its temp folder goes with it (a run-cache restore of the stage,
+    which runs no code, would leave it for good)."""
+    import copy
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    params = copy.deepcopy(dataset["params"])
+    params["data"].update(n_videos=18, n_words=15)
+    out = tmp_path / "raw"
+    script = (f"import json; from seepp.core.errors import run_stage; from seepp.core.params import check_params; "
+              f"from seepp.data.render import render_dataset; p = check_params(json.loads({json.dumps(json.dumps(params))})); "
+              f"run_stage(lambda: render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False))")
+    process = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 240
+    while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
+        time.sleep(0.2)
+    assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
+    workers = _children(process.pid)
+    assert workers and process.poll() is None
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=30) == 128 + signal.SIGTERM
+    assert not any(_alive(w) for w in workers), "a worker outlived the render"
+    assert not out.exists() and not list(tmp_path.glob(".raw.*.partial"))  # nothing renamed into place, nothing left
+
+
 def test_gif_frames_are_captioned_with_the_instruction_under_way(dataset, tmp_path):
     """`seepp show`'s GIF: every frame the same size, over its caption: the task on frame 0, then
     the action under way, so frames of one action share a caption and the next action's differs."""

@@ -54,6 +54,30 @@ def test_sides_render_the_same_bytes_again(sides, tmp_path):
     assert not list(tmp_path.glob(".sides.*"))  # no temp folder left
 
 
+@pytest.mark.slow
+def test_the_sides_stopped_by_sigterm_leave_no_temp_folder(ci_params, tmp_path):
+    """SIGTERM (what the stage gets when DVC dies) once a side's shard is on disk: the render exits with its
+    temp folders removed, since the stage's next run may be a run-cache restore that runs none of its code."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    params = {**ci_params, "sides": {"validation_videos": 6, "judge_videos": 12, "reader_videos": 2}}
+    script = (f"import json; from seepp.core.errors import run_stage; from seepp.core.params import check_params; "
+              f"from seepp.data.side_render import render_sides; p = check_params(json.loads({json.dumps(json.dumps(params))})); "
+              f"run_stage(lambda: render_sides(p.data, p.render, p.sides, {str(tmp_path / 'sides')!r}, show_progress=False))")
+    process = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 240
+    while not list(tmp_path.glob(".sides.*.raw/*/*.parquet")) and time.time() < deadline:
+        time.sleep(0.1)
+    assert list(tmp_path.glob(".sides.*.raw/*/*.parquet")) and process.poll() is None, "no side written yet"
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=30) == 128 + signal.SIGTERM
+    assert not (tmp_path / "sides").exists() and not list(tmp_path.glob(".sides.*"))
+
+
 def test_the_judges_scenes_show_unseen_letters_among_the_distractors(ci_params):
     """The dataset keeps F, J, Q, X out of distractors; the judge's scenes do not, so it sees all 26."""
     params = check_params({**ci_params, "sides": {"judge_videos": 300}})
@@ -94,11 +118,12 @@ def test_exact_mcnemar_on_the_loops_own_counts():
         return [1] * b + [0] * c + [1] * same, [0] * b + [1] * c + [1] * same
 
     six_three = mcnemar_exact(*outcomes(6, 3))
-    assert six_three["p"] == round(2 * (1 + 9 + 36 + 84) / 2 ** 9, 4)  # 0.5078
+    assert six_three["p"] == 0.508  # 2 * (1 + 9 + 36 + 84) / 2 ** 9, to 3 significant digits
     assert six_three["verdict"] == "no significant difference"
-    assert mcnemar_exact(*outcomes(12, 9))["p"] == pytest.approx(0.6636, abs=1e-4)
+    assert mcnemar_exact(*outcomes(12, 9))["p"] == 0.664
     clear = mcnemar_exact(*outcomes(20, 2))
-    assert clear["p"] < 0.001 and clear["verdict"] == "first better"
+    assert clear["p"] == 0.000121 and clear["verdict"] == "first better"  # 2 * (1 + 22 + 231) / 2 ** 22, not 0
+    assert mcnemar_exact(*outcomes(40, 0))["p"] == 1.82e-12
     assert mcnemar_exact(*outcomes(0, 0))["p"] == 1.0
 
 
@@ -108,6 +133,6 @@ def test_paired_bootstrap_resamples_videos():
     same = paired_bootstrap(a, a)
     assert same["p"] == 1.0 and same["difference"] == 0
     shifted = paired_bootstrap(a + 0.1, a)
-    assert shifted["p"] < 0.001 and shifted["interval"][0] > 0 and shifted["verdict"] == "first better"
+    assert shifted["p"] == 0.0002 and shifted["interval"][0] > 0 and shifted["verdict"] == "first better"  # never 0
     noisy = paired_bootstrap(a, rng.permutation(a))
     assert noisy["verdict"] == "no significant difference"

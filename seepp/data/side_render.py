@@ -12,7 +12,7 @@ import numpy as np
 from seepp.core.errors import SeeppError
 from seepp.core.params import DataParams, RenderParams, SidesParams
 from seepp.data.manifest import assign_splits, write_side_manifest
-from seepp.data.render import VideoJob, plan_videos, render_dataset
+from seepp.data.render import VideoJob, plan_videos, render_dataset, sigterm_stops_cleanly
 from seepp.data.sides import SIDE_LABEL, SIDES
 from seepp.data.words import load_words
 
@@ -67,24 +67,25 @@ def render_sides(data: DataParams, render: RenderParams, sides: SidesParams, out
     keyframes = replace(render, dense=False)  # the sides are read on keyframes only
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     for stale in [*out_dir.parent.glob(f".{out_dir.name}.*.partial"), *out_dir.parent.glob(f".{out_dir.name}.*.raw")]:
-        shutil.rmtree(stale, ignore_errors=True)  # left by a run that was killed
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
-    raw = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".raw", dir=out_dir.parent))  # shards, locks
-    summary = {}
-    try:
-        for side, words in side_words(data, sides).items():
-            if not words:
-                continue
-            index = render_dataset(data, keyframes, raw / side, show_progress=show_progress,
-                                   jobs=side_jobs(side, words))
-            write_side_manifest(raw / side, tmp / side, SIDE_LABEL)
-            summary[side] = {"videos": index["videos"], "words": index["words"], "frames": index["frames"]}
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    finally:
-        shutil.rmtree(raw, ignore_errors=True)
-    tmp.chmod(0o755)
-    shutil.rmtree(out_dir, ignore_errors=True)
-    tmp.rename(out_dir)
+        shutil.rmtree(stale, ignore_errors=True)  # left by a run that was killed outright
+    with sigterm_stops_cleanly():
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
+        raw = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".raw", dir=out_dir.parent))  # shards, locks
+        summary = {}
+        try:
+            for side, words in side_words(data, sides).items():
+                if not words:
+                    continue
+                index = render_dataset(data, keyframes, raw / side, show_progress=show_progress,
+                                       jobs=side_jobs(side, words))
+                write_side_manifest(raw / side, tmp / side, SIDE_LABEL)
+                summary[side] = {"videos": index["videos"], "words": index["words"], "frames": index["frames"]}
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        finally:
+            shutil.rmtree(raw, ignore_errors=True)
+        tmp.chmod(0o755)
+        shutil.rmtree(out_dir, ignore_errors=True)
+        tmp.rename(out_dir)
     return summary
