@@ -177,7 +177,7 @@ def test_table_three_has_each_way_of_choosing_with_intervals_for_each_run_with_a
                                                             "fidelity")}
     files = {"metrics/spell.json": json.dumps(spell).encode()}
     lines = table_three([Run("workspace", NOW, read=files.get)]).splitlines()
-    assert lines[2] == row + "5 / 0, p = 0.062: no significant difference | 0 / 1, p = 1.000: no significant difference |"
+    assert lines[2] == row + "5 / 0, p = 0.0625: no significant difference | 0 / 1, p = 1: no significant difference |"
     assert lines[3] == lines[2].replace("| OCR |", "| judge |")
     assert "## Table III" in tables_markdown([Run("workspace", NOW, read=files.get)], [])
 
@@ -423,7 +423,7 @@ def test_model_against_model_is_a_paired_bootstrap_over_the_videos_both_scored()
     lines = paired_table(runs).splitlines()
     assert len(lines) == 3 and lines[2].startswith(
         "| random | See-PP copy (ECSM + copy head) (workspace) | See-PP (ECSM) (ecsm-random) | 40 | +78.12 [")  # 93.75 % against 15.62 %
-    assert lines[2].endswith("| 0.0000 | first better |")
+    assert lines[2].endswith("| 0.0002 | first better |")  # no draw on the far side: (0 + 1) / 10001, twice, not 0
     assert paired_table(runs[:1]) is None  # one judged run per split: nothing to compare
     unjudged = [Run("workspace", JUDGED, read=better.get), Run("ecsm-random", VIDEO, "saved")]
     assert paired_table(unjudged) is None  # a run evaluated before the per-video records

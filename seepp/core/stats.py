@@ -31,7 +31,13 @@ def mcnemar_exact(first: list[bool], second: list[bool]) -> dict:
     c = sum(bool(y) and not x for x, y in zip(first, second))
     n = b + c
     p = 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(min(b, c) + 1)) / 2 ** n)
-    return {"scenes": len(first), "first_only": b, "second_only": c, "p": round(p, 4), "verdict": verdict(p, b - c)}
+    # 3 significant digits, not 4 places: a p below 1e-4 must not print as 0
+    return {"scenes": len(first), "first_only": b, "second_only": c, "p": float(f"{p:.3g}"), "verdict": verdict(p, b - c)}
+
+
+def p_value(p: float) -> str:
+    """A p-value as the tables print it: 3 significant digits, so one below 1e-3 does not show as 0."""
+    return f"{p:.3g}"
 
 
 def verdict(p: float, difference: float) -> str:
@@ -51,8 +57,10 @@ def paired_bootstrap(first: np.ndarray, second: np.ndarray, seed: int = 0, draws
     diff = first - second
     rng = np.random.default_rng(seed)
     means = diff[rng.integers(len(diff), size=(draws, len(diff)))].mean(1)
-    p = min(1.0, 2 * min((means <= 0).mean(), (means >= 0).mean())) if diff.any() else 1.0
+    # (k + 1) / (draws + 1): a resampled p-value is never 0, only below what the draws resolve
+    far = min((means <= 0).sum(), (means >= 0).sum())
+    p = min(1.0, 2 * (far + 1) / (draws + 1)) if diff.any() else 1.0
     low, high = np.percentile(means, [2.5, 97.5])
     return {"videos": len(diff), "difference": round(float(diff.mean()), 4),
-            "interval": [round(float(low), 4), round(float(high), 4)], "p": round(float(p), 4),
+            "interval": [round(float(low), 4), round(float(high), 4)], "p": float(f"{p:.3g}"),
             "verdict": verdict(p, float(diff.mean()))}

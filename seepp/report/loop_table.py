@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from seepp.core.paths import SPELL_METRICS
 from seepp.report.runs import NAMES, Run, distinct_runs
-from seepp.core.stats import wilson
+from seepp.core.stats import p_value, wilson
 
 
 def _count_cell(hits: int, total: int) -> str:
@@ -21,7 +21,7 @@ def _paired_cell(spell: dict, name: str) -> str:
     test = spell.get("paired", {}).get(name)
     if not test:
         return "n/a"
-    return f"{test['first_only']} / {test['second_only']}, p = {test['p']:.3f}: {test['verdict']}"
+    return f"{test['first_only']} / {test['second_only']}, p = {p_value(test['p'])}: {test['verdict']}"
 
 
 def _loop_rows(spell: dict) -> list[tuple[str, dict]]:

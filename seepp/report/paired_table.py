@@ -7,7 +7,7 @@ from itertools import combinations
 
 from seepp.core.paths import VIDEO_PER_VIDEO
 from seepp.core.registry import SPLITS
-from seepp.core.stats import paired_bootstrap
+from seepp.core.stats import p_value, paired_bootstrap
 from seepp.report.runs import NAMES, Run, distinct_runs
 
 
@@ -32,7 +32,7 @@ def paired_table(runs: list[Run]) -> str | None:
             low, high = test["interval"]
             rows.append(f"| {split} | {NAMES.get(a.key[0], a.key[0])} ({a.name}) | {NAMES.get(b.key[0], b.key[0])} "
                         f"({b.name}) | {test['videos']} | {test['difference']:+.2f} [{low:+.2f}, {high:+.2f}] | "
-                        f"{test['p']:.4f} | {test['verdict']} |")
+                        f"{p_value(test['p'])} | {test['verdict']} |")
     if not rows:
         return None
     return "\n".join(["| split | first | second | test videos | difference, points [95 % interval] | p | verdict |",
