@@ -11,6 +11,26 @@ from seepp.sim.world import World
 REPO = Path(__file__).resolve().parent.parent
 
 
+def start_stage_call(call: str, params: dict, written: Path, pattern: str):
+    """Run `call` (Python reading the checked params as `p`) in a subprocess as a DVC stage runs its main
+    (seepp.core.errors.run_stage); return the process once a file matching `pattern` is under `written`,
+    the call still running."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    script = (f"import json; from seepp.core.errors import run_stage; from seepp.core.params import check_params; "
+              f"from seepp.data.render import render_dataset; from seepp.data.side_render import render_sides; "
+              f"p = check_params(json.loads({json.dumps(json.dumps(params))})); run_stage(lambda: {call})")
+    process = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 240
+    while not list(written.glob(pattern)) and process.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    assert list(written.glob(pattern)) and process.poll() is None, f"nothing matching {pattern} while it ran"
+    return process
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _tracking_store(tmp_path_factory):
     """Every test's MLflow runs (and their artifacts, kept beside the store) go to a temporary

@@ -12,6 +12,7 @@ from seepp.data import schemas
 from seepp.data.manifest import FRAMES_FILE, VIDEOS_FILE, build_manifest
 from seepp.data.render import render_dataset
 from seepp.data.schemas import INDEX_FILE
+from tests.conftest import start_stage_call
 
 
 @pytest.fixture(scope="module")
@@ -212,27 +213,18 @@ def _alive(pid: int) -> bool:
 def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_identical(dataset, tmp_path):
     """SIGKILL a 2-worker render once a shard is on disk: its workers die with it; a render started
     beside it fails at once without touching its files; the re-run's dataset equals an uninterrupted one."""
+    import copy
     import os
     import random
     import signal
-    import subprocess
-    import sys
     import time
-
-    import copy
 
     # more videos than the fixture's 8, so the render is still running a second after its first shard
     params = copy.deepcopy(dataset["params"])
     params["data"].update(n_videos=18, n_words=15)
     out = tmp_path / "raw"
-    script = (f"import json; from seepp.core.params import check_params; from seepp.data.render import render_dataset; "
-              f"p = check_params(json.loads({json.dumps(json.dumps(params))})); "
-              f"render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False)")
-    process = subprocess.Popen([sys.executable, "-c", script])
-    deadline = time.time() + 240
-    while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
-        time.sleep(0.2)
-    assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
+    process = start_stage_call(f"render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False)",
+                               params, tmp_path, ".raw.*.partial/*.parquet")
     delay = random.uniform(0, 1.0)  # a random point after the first shard: mid-episode, mid-shard or mid-write
     time.sleep(delay)
     assert process.poll() is None, f"the render finished {delay:.2f} s after its first shard"
@@ -261,23 +253,14 @@ def test_a_render_stopped_by_sigterm_as_a_stage_leaves_no_temp_folder_and_no_wor
     which runs no code, would leave it for good)."""
     import copy
     import signal
-    import subprocess
-    import sys
-    import time
 
     params = copy.deepcopy(dataset["params"])
     params["data"].update(n_videos=18, n_words=15)
     out = tmp_path / "raw"
-    script = (f"import json; from seepp.core.errors import run_stage; from seepp.core.params import check_params; "
-              f"from seepp.data.render import render_dataset; p = check_params(json.loads({json.dumps(json.dumps(params))})); "
-              f"run_stage(lambda: render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False))")
-    process = subprocess.Popen([sys.executable, "-c", script])
-    deadline = time.time() + 240
-    while not list(tmp_path.glob(".raw.*.partial/*.parquet")) and time.time() < deadline:
-        time.sleep(0.2)
-    assert list(tmp_path.glob(".raw.*.partial/*.parquet")), "the render wrote no shard"
+    process = start_stage_call(f"render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False)",
+                               params, tmp_path, ".raw.*.partial/*.parquet")
     workers = _children(process.pid)
-    assert workers and process.poll() is None
+    assert workers
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=30) == 128 + signal.SIGTERM
     assert not any(_alive(w) for w in workers), "a worker outlived the render"

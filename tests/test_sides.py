@@ -11,6 +11,7 @@ from seepp.data.side_render import render_sides, side_jobs, side_words
 from seepp.data.sides import SIDE_LABEL, validation_keyframes
 from seepp.data.splits import train_test
 from seepp.sim.scene import sample_scene
+from tests.conftest import start_stage_call
 
 
 @pytest.fixture(scope="module")
@@ -58,21 +59,11 @@ def test_sides_render_the_same_bytes_again(sides, tmp_path):
 def test_the_sides_stopped_by_sigterm_leave_no_temp_folder(ci_params, tmp_path):
     """SIGTERM (what the stage gets when DVC dies) once a side's shard is on disk: the render exits with its
     temp folders removed, since the stage's next run may be a run-cache restore that runs none of its code."""
-    import json
     import signal
-    import subprocess
-    import sys
-    import time
 
     params = {**ci_params, "sides": {"validation_videos": 6, "judge_videos": 12, "reader_videos": 2}}
-    script = (f"import json; from seepp.core.errors import run_stage; from seepp.core.params import check_params; "
-              f"from seepp.data.side_render import render_sides; p = check_params(json.loads({json.dumps(json.dumps(params))})); "
-              f"run_stage(lambda: render_sides(p.data, p.render, p.sides, {str(tmp_path / 'sides')!r}, show_progress=False))")
-    process = subprocess.Popen([sys.executable, "-c", script])
-    deadline = time.time() + 240
-    while not list(tmp_path.glob(".sides.*.raw/*/*.parquet")) and time.time() < deadline:
-        time.sleep(0.1)
-    assert list(tmp_path.glob(".sides.*.raw/*/*.parquet")) and process.poll() is None, "no side written yet"
+    process = start_stage_call(f"render_sides(p.data, p.render, p.sides, {str(tmp_path / 'sides')!r}, "
+                               "show_progress=False)", params, tmp_path, ".sides.*.raw/*/*.parquet")
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=30) == 128 + signal.SIGTERM
     assert not (tmp_path / "sides").exists() and not list(tmp_path.glob(".sides.*"))
