@@ -352,8 +352,11 @@ def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
     row = headline(Run("workspace", NOW, read=files.get))
     assert row == {"run": "workspace", "source": "workspace", "model": "ecsm_copy", "split": "random",
                    "mode": "keyframe", "ssim": 0.81282, "copy_initial_ssim": 0.862, "final_letter": 50.0,
-                   "final_both": 50.0, "free_planner_both": 25.0, "train_videos": 530, "held_out_imagined_mse": 0.004,
+                   "judge_both": None, "ocr_both": 50.0, "train_videos": 530,
+                   "held_out_imagined_mse": 0.004,
                    "held_out_copy_initial_mse": 0.006, "spelled_imagination_checked": 70.0, "spelled_free_plan": 20.0}
+    judged = headline(Run("workspace", JUDGED, read=files.get))  # the judge's final board leads, the OCR's beside it
+    assert (judged["judge_both"], judged["ocr_both"]) == (75.0, 50.0)
     for folder, video in ((tmp_path, NOW), (tmp_path / "reports" / "runs" / "csm-unseen",
                                              {**VIDEO, "model": "csm", "split": "unseen"})):
         (folder / "metrics").mkdir(parents=True)

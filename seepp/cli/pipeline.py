@@ -71,9 +71,9 @@ def _cell(value, form: str = "", paired=None) -> str:
 def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
          every: bool = typer.Option(False, "--all", help="also runs at other params than the workspace's")):
     """Every evaluated run (the workspace, DVC experiments, saved ablation runs) in one table a terminal
-    can show: SSIM beside copying the initial frame, the final keyframe's letters and letter & color
-    (the constrained and the free planner feeding it), what it trained on, its held-out error, how
-    often its imagination-checked plans spelled the word in pybullet."""
+    can show: SSIM beside copying the initial frame, the final board's letter & color read by the
+    independent judge and by the OCR (the loop's reader), what it trained on, its held-out error, how
+    often its imagination-checked plans spelled the word in pybullet (`--json`: a few numbers more)."""
     import json
 
     from seepp.report.runs import gather_runs, headline
@@ -85,19 +85,20 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
     if not rows:
         raise SeeppError("no evaluated run here (`dvc repro evaluate`, or `seepp ablate`)")
     table = Table(title="evaluated runs" + ("" if every else " at the workspace's params (--all: every run)"),
-                  caption="in brackets: copying the initial frame. Letters: the final board's letters against the word; "
-                          "L&C: letter & color on the final keyframe against the plan, the constrained (then the free) "
-                          "planner feeding it. Trained on: training videos (held-out ones apart). Spelled: the `spell` "
-                          "stage's imagination-checked plans spelling the word in pybullet (the free plan alone)")
-    for header in ("run", "model", "split", "SSIM", "letters %", "L&C %", "free L&C %", "trained on", "held-out MSE",
+                  caption="in brackets: copying the initial frame. L&C: letter & color on the final keyframe against "
+                          "the plan, the constrained planner feeding it, read by the independent judge (-: not "
+                          "re-judged) and by the OCR (the loop's reader). "
+                          "Trained on: training videos (held-out ones apart). Spelled: the `spell` stage's "
+                          "imagination-checked plans spelling the word in pybullet (the free plan alone)")
+    for header in ("run", "model", "split", "SSIM", "judge L&C %", "OCR L&C %", "trained on", "held-out MSE",
                    "spelled %"):
         table.add_column(header, justify="left" if header in ("run", "model", "split") else "right",
                          no_wrap=header in ("run", "model"))
     for row in rows:
         model = row["model"] + ("" if row["mode"] == "keyframe" else f" ({row['mode']})")
         table.add_row(row["run"], model, row["split"], _cell(row["ssim"], ".3f", row["copy_initial_ssim"]),
-                      _cell(row["final_letter"], ".2f"), _cell(row["final_both"], ".2f"),
-                      _cell(row["free_planner_both"], ".2f"), _cell(row["train_videos"]),
+                      _cell(row["judge_both"], ".2f"), _cell(row["ocr_both"], ".2f"),
+                      _cell(row["train_videos"]),
                       _cell(row["held_out_imagined_mse"], ".5f", row["held_out_copy_initial_mse"]),
                       _cell(row["spelled_imagination_checked"], ".1f", row["spelled_free_plan"]))
     Console().print(table)

@@ -152,8 +152,16 @@ def final_keyframe(scores: dict | None, key: str = "both"):
     return per_keyframe[-1].get(key) if isinstance(per_keyframe, list) and per_keyframe else None
 
 
+def final_board(scores: dict | None, reader: str):
+    """Letter & color on the final board read by `reader` ("judge" or "ocr"), every test item counted;
+    None for a run evaluated before the judge (the OCR's then from its last keyframe)."""
+    board = (scores or {}).get("final_board", {}).get(f"by_{reader}", {}).get("both")
+    return final_keyframe(scores) if board is None and reader == "ocr" else board
+
+
 def headline(run: Run) -> dict:
-    """A run's few numbers that say how it did, for `seepp exps`: one row of a terminal-wide table."""
+    """A run's few numbers that say how it did, for `seepp exps`: one row of a terminal-wide table. The
+    judge's reading leads (None where the run was not re-judged); the OCR's, the loop's reader, beside it."""
     model, split, mode = run.key
     train = run.json(str(TRAIN_METRICS)) or {}
     held = train.get("held_out", {})
@@ -164,8 +172,8 @@ def headline(run: Run) -> dict:
             "copy_initial_ssim": run.video.get("copy_initial", {}).get("image_vs_truth", {}).get(
                 "mean_over_samples", {}).get("ssim"),
             "final_letter": run.video.get("final_frame_letter", {}).get("accuracy"),
-            "final_both": final_keyframe(run.video.get("ocr_vs_plan")),
-            "free_planner_both": final_keyframe(run.video.get("pipelines", {}).get("free_true_objects")),
+            "judge_both": final_board(run.video.get("ocr_vs_plan"), "judge"),
+            "ocr_both": final_board(run.video.get("ocr_vs_plan"), "ocr"),
             "train_videos": train.get("train_videos"),
             "held_out_imagined_mse": held.get("rollout_mse"), "held_out_copy_initial_mse": held.get("copy_initial_mse"),
             "spelled_imagination_checked": spell["success"][checked]["success"] if spell else None,
