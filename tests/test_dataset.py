@@ -209,6 +209,17 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _outlived(children: list[int], seconds: float = 20) -> list[int]:
+    """Those of `children` still alive after up to `seconds` (the resource tracker of a spawn pool, not a
+    worker of it, exits on its own a moment after its parent)."""
+    import time
+
+    deadline = time.time() + seconds
+    while any(_alive(c) for c in children) and time.time() < deadline:
+        time.sleep(0.2)
+    return [c for c in children if _alive(c)]
+
+
 @pytest.mark.slow
 def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_identical(dataset, tmp_path):
     """SIGKILL a 2-worker render once a shard is on disk: its workers die with it; a render started
@@ -234,10 +245,7 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert workers
     process.send_signal(signal.SIGKILL)
     process.wait()
-    deadline = time.time() + 20
-    while any(_alive(w) for w in workers) and time.time() < deadline:
-        time.sleep(0.2)
-    assert not any(_alive(w) for w in workers), "a worker outlived the render"
+    assert not _outlived(workers), "a worker outlived the render"
     assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
     index = render_dataset(check_params(params).data, check_params(params).render, out, workers=2, show_progress=False)
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
@@ -263,7 +271,7 @@ def test_a_render_stopped_by_sigterm_as_a_stage_leaves_no_temp_folder_and_no_wor
     assert workers
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=30) == 128 + signal.SIGTERM
-    assert not any(_alive(w) for w in workers), "a worker outlived the render"
+    assert not _outlived(workers), "a worker outlived the render"
     assert not out.exists() and not list(tmp_path.glob(".raw.*.partial"))  # nothing renamed into place, nothing left
 
 
