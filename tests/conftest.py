@@ -31,6 +31,36 @@ def start_stage_call(call: str, params: dict, written: Path, pattern: str):
     return process
 
 
+def children(pid: int) -> list[int]:
+    """The processes whose parent is `pid`."""
+    found = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            if f"\nPPid:\t{pid}\n" in status.read_text():
+                found.append(int(status.parent.name))
+        except OSError:
+            continue
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+
+
+def outlived(pids: list[int], seconds: float = 20) -> list[int]:
+    """Those of `pids` still alive after up to `seconds` (the resource tracker of a spawn pool, not a
+    worker of it, exits on its own a moment after its parent)."""
+    import time
+
+    deadline = time.time() + seconds
+    while any(_alive(pid) for pid in pids) and time.time() < deadline:
+        time.sleep(0.2)
+    return [pid for pid in pids if _alive(pid)]
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _tracking_store(tmp_path_factory):
     """Every test's MLflow runs (and their artifacts, kept beside the store) go to a temporary

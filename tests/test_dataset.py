@@ -12,7 +12,7 @@ from seepp.data import schemas
 from seepp.data.manifest import FRAMES_FILE, VIDEOS_FILE, build_manifest
 from seepp.data.render import render_dataset
 from seepp.data.schemas import INDEX_FILE
-from tests.conftest import start_stage_call
+from tests.conftest import children, outlived, start_stage_call
 
 
 @pytest.fixture(scope="module")
@@ -187,39 +187,6 @@ def test_a_keyframe_only_render_stores_the_five_keyframes(tiny_params, tmp_path)
     assert all(slot["letter"] for slot in frames[4]["board"])
 
 
-def _children(pid: int) -> list[int]:
-    from pathlib import Path
-
-    found = []
-    for status in Path("/proc").glob("[0-9]*/status"):
-        try:
-            if f"\nPPid:\t{pid}\n" in status.read_text():
-                found.append(int(status.parent.name))
-        except OSError:
-            continue
-    return found
-
-
-def _alive(pid: int) -> bool:
-    from pathlib import Path
-
-    try:
-        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-
-
-def _outlived(children: list[int], seconds: float = 20) -> list[int]:
-    """Those of `children` still alive after up to `seconds` (the resource tracker of a spawn pool, not a
-    worker of it, exits on its own a moment after its parent)."""
-    import time
-
-    deadline = time.time() + seconds
-    while any(_alive(c) for c in children) and time.time() < deadline:
-        time.sleep(0.2)
-    return [c for c in children if _alive(c)]
-
-
 @pytest.mark.slow
 def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_identical(dataset, tmp_path):
     """SIGKILL a 2-worker render once a shard is on disk: its workers die with it; a render started
@@ -241,11 +208,11 @@ def test_a_killed_render_leaves_no_workers_a_second_waits_and_the_rerun_is_ident
     assert process.poll() is None, f"the render finished {delay:.2f} s after its first shard"
     with pytest.raises(SeeppError, match="another render is writing"):
         render_dataset(check_params(params).data, check_params(params).render, out, workers=1, show_progress=False)
-    workers = _children(process.pid)
+    workers = children(process.pid)
     assert workers
     process.send_signal(signal.SIGKILL)
     process.wait()
-    assert not _outlived(workers), "a worker outlived the render"
+    assert not outlived(workers), "a worker outlived the render"
     assert not out.exists() and list(tmp_path.glob(".raw.*.partial"))  # killed: nothing renamed into place
     index = render_dataset(check_params(params).data, check_params(params).render, out, workers=2, show_progress=False)
     assert not list(tmp_path.glob(".raw.*.partial"))  # the killed render's folder is cleared
@@ -267,11 +234,11 @@ def test_a_render_stopped_by_sigterm_as_a_stage_leaves_no_temp_folder_and_no_wor
     out = tmp_path / "raw"
     process = start_stage_call(f"render_dataset(p.data, p.render, {str(out)!r}, workers=2, show_progress=False)",
                                params, tmp_path, ".raw.*.partial/*.parquet")
-    workers = _children(process.pid)
+    workers = children(process.pid)
     assert workers
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=30) == 128 + signal.SIGTERM
-    assert not _outlived(workers), "a worker outlived the render"
+    assert not outlived(workers), "a worker outlived the render"
     assert not out.exists() and not list(tmp_path.glob(".raw.*.partial"))  # nothing renamed into place, nothing left
 
 

@@ -1,8 +1,13 @@
-"""seepp.core.workers: a map over forked processes keeps the order and the results."""
+"""seepp.core.workers: a map over forked processes keeps the order and the results, and stops at once."""
 
 import os
+import signal
+import subprocess
+import sys
+import time
 
 from seepp.core.workers import map_forked
+from tests.conftest import children, outlived
 
 
 def test_a_forked_map_returns_each_result_in_order_from_other_processes():
@@ -16,3 +21,22 @@ def test_a_forked_map_returns_each_result_in_order_from_other_processes():
 
 def test_one_worker_runs_here():
     assert map_forked(lambda i: os.getpid(), 3, workers=1) == [os.getpid()] * 3
+
+
+def test_a_forked_map_stopped_by_sigterm_kills_its_workers_and_runs_no_queued_item(tmp_path):
+    """SIGTERM (what a stage gets when DVC dies) while 2 workers sleep through 40 two-second items: the map
+    exits at once with its workers (a pool's own exit would run the ~38 items still queued, a minute on)."""
+    script = ("import sys, time; from pathlib import Path; from seepp.core.errors import sigterm_raises_exit\n"
+              "from seepp.core.workers import map_forked\n"
+              "def task(i):\n    Path(sys.argv[1], str(i)).touch(); time.sleep(2)\n"
+              "with sigterm_raises_exit():\n    map_forked(task, 40, workers=2)\n")
+    process = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)])
+    deadline = time.time() + 60
+    while not list(tmp_path.iterdir()) and time.time() < deadline:
+        time.sleep(0.05)
+    workers = children(process.pid)
+    assert len(workers) == 2
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=15) == 128 + signal.SIGTERM
+    assert not outlived(workers), "a worker outlived the map"
+    assert len(list(tmp_path.iterdir())) <= 4  # the items under way when the signal came, none queued after

@@ -4,10 +4,33 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 
 class SeeppError(Exception):
     """Bad input or a broken artifact; entry points print the message and exit 2."""
+
+
+@contextmanager
+def sigterm_raises_exit() -> Iterator[None]:
+    """For the block (in the main thread), SIGTERM raises SystemExit(143), so `except`/`finally` clean up on the
+    way out: an MLflow run ends FAILED, a render's temp folders go. A stage gets SIGTERM when DVC dies (a queue's
+    kill, a cluster's pre-emption); DVC may then restore it from its run-cache, running none of its code, so
+    what a stage leaves behind when it dies by the signal's default action would stay for good."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, _frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run_or_exit(main, *args, **kwargs):

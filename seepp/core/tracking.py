@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import getpass
 import os
-import signal
 import socket
 import subprocess
-import threading
 import time
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
+from seepp.core.errors import sigterm_raises_exit
 from seepp.core.files import file_lock
 from seepp.core.numbers import flatten
 
@@ -186,23 +185,6 @@ class Run:
 
 
 @contextmanager
-def _failed_on_sigterm():
-    """SIGTERM (a queue's kill, a cluster's pre-emption) raises SystemExit, so the run ends FAILED."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum, frame):
-        raise SystemExit(128 + signum)
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-@contextmanager
 def tracked_run(stage: str, params: dict):
     """An MLflow run named stage-model-split-experiment, with its params, MLflow's source tags, and
     this process's host and pid; ended FAILED if the stage raises, is interrupted or is terminated."""
@@ -236,7 +218,7 @@ def tracked_run(stage: str, params: dict):
     client.log_batch(run.info.run_id, params=[Param(k, str(v)[:500]) for k, v in flatten(params).items()])
     status = "FAILED"
     try:
-        with _failed_on_sigterm():
+        with sigterm_raises_exit():  # SIGTERM: the run ends FAILED
             yield handle
         status = "FINISHED"
     finally:

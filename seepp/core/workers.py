@@ -13,8 +13,9 @@ import multiprocessing
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 
 from seepp.core.errors import SeeppError
 
@@ -36,6 +37,24 @@ def die_with_parent(signum: int = signal.SIGKILL) -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signum)  # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: workers exit when they find the pool's pipe closed
         pass
+
+
+@contextmanager
+def worker_pool(workers: int, context, initializer: Callable[[], None]) -> Iterator[ProcessPoolExecutor]:
+    """A process pool whose workers are killed, not waited for, when the block is left by an exception (a
+    SIGTERM's SystemExit, a failed item): ProcessPoolExecutor's own exit would first run every item still
+    queued, so a stopped stage would run on for minutes."""
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=initializer)
+    try:
+        yield pool
+    except BaseException:
+        processes = list(pool._processes.values())  # no public kill before Python 3.14's kill_workers()
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.kill()
+            process.join()
+        raise
+    pool.shutdown()
 
 
 _task: Callable | None = None  # the forked workers' task: inherited, so it need not be picklable
@@ -68,7 +87,7 @@ def map_forked(task: Callable[[int], object], n: int, workers: int, advance=lamb
     _task = task
     try:
         context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(min(workers, n), mp_context=context, initializer=_start_worker) as pool:
+        with worker_pool(min(workers, n), context, _start_worker) as pool:
             futures = [pool.submit(_run, i) for i in range(n)]
             results = []
             for future in futures:

@@ -13,12 +13,7 @@ import json
 import multiprocessing
 import os
 import shutil
-import signal
 import tempfile
-import threading
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,13 +22,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from PIL import Image
 
-from seepp.core.errors import SeeppError
+from seepp.core.errors import SeeppError, sigterm_raises_exit
 from seepp.core.files import file_lock, file_sha256
 from seepp.core.grammar import task_text
 from seepp.core.params import DataParams, RenderParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.core.progress import progress_bar
-from seepp.core.workers import default_workers, die_with_parent
+from seepp.core.workers import default_workers, die_with_parent, worker_pool
 from seepp.data import schemas
 from seepp.data.words import load_words
 from seepp.sim.episode import Episode, EpisodeFailed, run_episode
@@ -185,40 +180,12 @@ def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: Rende
             return results
         # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=die_with_parent)
-        try:
+        with worker_pool(workers, context, die_with_parent) as pool:
             futures = [pool.submit(render_shard, k, s, data, render, out_dir) for k, s in enumerate(shards)]
             for future, shard_jobs in zip(futures, shards):
                 results.append(future.result())
                 advance(len(shard_jobs))
-        except BaseException:  # stopped: kill the workers, not wait for every shard queued, then clean up
-            processes = list(pool._processes.values())  # no public kill before Python 3.14's kill_workers()
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in processes:
-                process.kill()
-                process.join()
-            raise
-        pool.shutdown()
     return results
-
-
-@contextmanager
-def sigterm_stops_cleanly() -> Iterator[None]:
-    """For the block (in the main thread), SIGTERM raises SystemExit, so a render's temp folders are removed on
-    the way out. A stage gets SIGTERM when DVC dies; DVC may then restore the stage from its run-cache, running
-    none of its code, so a folder left here (its stale sweep below never runs) would stay for good."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum, _frame):
-        raise SystemExit(128 + signum)
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _check_shards(folder: Path, index: dict) -> None:
@@ -242,7 +209,7 @@ def render_dataset(data: DataParams, render: RenderParams, out_dir: Path, worker
     out_dir = Path(out_dir)
     # One render per output folder at a time; each writes its own temp folder, renamed over the
     # output only once its index matches the shards on disk.
-    with sigterm_stops_cleanly(), file_lock(out_dir.with_name(f".{out_dir.name}.lock"),
+    with sigterm_raises_exit(), file_lock(out_dir.with_name(f".{out_dir.name}.lock"),
                                             f"another render is writing {out_dir}: wait for it to finish"):
         for stale in out_dir.parent.glob(f".{out_dir.name}.*.partial"):  # left by a render that was killed
             shutil.rmtree(stale, ignore_errors=True)

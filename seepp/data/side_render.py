@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from seepp.core.errors import SeeppError
+from seepp.core.errors import SeeppError, sigterm_raises_exit
 from seepp.core.params import DataParams, RenderParams, SidesParams
 from seepp.data.manifest import assign_splits, write_side_manifest
-from seepp.data.render import VideoJob, plan_videos, render_dataset, sigterm_stops_cleanly
+from seepp.data.render import VideoJob, plan_videos, render_dataset
 from seepp.data.sides import SIDE_LABEL, SIDES
 from seepp.data.words import load_words
 
@@ -68,7 +68,7 @@ def render_sides(data: DataParams, render: RenderParams, sides: SidesParams, out
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     for stale in [*out_dir.parent.glob(f".{out_dir.name}.*.partial"), *out_dir.parent.glob(f".{out_dir.name}.*.raw")]:
         shutil.rmtree(stale, ignore_errors=True)  # left by a run that was killed outright
-    with sigterm_stops_cleanly():
+    with sigterm_raises_exit():
         tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
         raw = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".raw", dir=out_dir.parent))  # shards, locks
         summary = {}
