@@ -20,7 +20,7 @@ from seepp.data.sides import side_videos, validation_keyframes
 from seepp.data.splits import train_test
 from seepp.ocr.evaluate import evaluate
 from seepp.ocr.model import OcrReader
-from seepp.ocr.paste import copy_sources
+from seepp.ocr.paste import CopyPainter, copy_sources
 from seepp.ocr.train import train_ocr
 
 
@@ -34,7 +34,8 @@ def main():
     with tracked_run("ocr", {"seed": params.seed, "ocr": as_mapping(ocr_params)}) as run:
         videos = train + reader_videos
         training_frames = frame_set(pa.concat_tables([frames, reader_frames]), videos)
-        training = train_ocr(training_frames, ocr_params, OCR_DIR, run, copies=copy_sources(videos, training_frames),
+        training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
+                             paint=CopyPainter(copy_sources(videos, training_frames), ocr_params),
                              validation=validation_keyframes(SIDES_DIR))
         test_keyframes = frame_set(frames, test, keyframes_only=True)
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)

@@ -136,15 +136,15 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     from seepp.data.manifest import read_frames, read_videos
     from seepp.data.splits import train_test
     from seepp.ocr.model import OcrReader
-    from seepp.ocr.paste import copy_sources
+    from seepp.ocr.paste import CopyPainter, copy_sources
     from seepp.ocr.train import train_ocr
 
     train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)
     out = tmp_path_factory.mktemp("ocr")
     data = frame_set(frames, train)
-    summary = train_ocr(data, check_params(ci_params).ocr, out, show_progress=False,
-                        copies=copy_sources(train, data))
+    params = check_params(ci_params).ocr
+    summary = train_ocr(data, params, out, show_progress=False, paint=CopyPainter(copy_sources(train, data), params))
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from seepp.experiments.deps import imported_names, mismatches, package_files
+from seepp.experiments.deps import closure, imported_names, mismatches, package_files
 
 ROOT = Path(__file__).resolve().parents[1]
 # Bottom to top; a folder may import its own modules and those of lower layers. Folders that
@@ -163,3 +163,12 @@ def test_a_stage_runs_the_code_of_the_clone_it_runs_in(tmp_path):
     imported = result.stdout.split()
     assert any(path.endswith("seepp/video/train.py") for path in imported)  # what the stage imports
     assert all(Path(path).is_relative_to(clone) for path in imported), imported
+
+
+def test_the_judge_imports_no_drawing_code_of_a_model():
+    """The judge never learns from what it judges: its stage's code holds neither the copies the OCR trains on
+    (seepp.ocr.paste, seepp.nn.letter_pixels) nor any video model."""
+    judge = closure(ROOT, ROOT / "stages" / "judge.py")
+    drawing = {ROOT / "seepp" / "ocr" / "paste.py", ROOT / "seepp" / "nn" / "letter_pixels.py"}
+    assert not judge & drawing
+    assert not [path for path in judge if path.is_relative_to(ROOT / "seepp") and layer_of(path) == "video"]

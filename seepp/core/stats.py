@@ -32,7 +32,7 @@ def mcnemar_exact(first: list[bool], second: list[bool]) -> dict:
     n = b + c
     p = 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(min(b, c) + 1)) / 2 ** n)
     # 3 significant digits, not 4 places: a p below 1e-4 must not print as 0
-    return {"scenes": len(first), "first_only": b, "second_only": c, "p": float(f"{p:.3g}"), "verdict": verdict(p, b - c)}
+    return {"scenes": len(first), "first_only": b, "second_only": c, "p": float(p_value(p)), "verdict": verdict(p, b - c)}
 
 
 def p_value(p: float) -> str:
@@ -62,5 +62,5 @@ def paired_bootstrap(first: np.ndarray, second: np.ndarray, seed: int = 0, draws
     p = min(1.0, 2 * (far + 1) / (draws + 1)) if diff.any() else 1.0
     low, high = np.percentile(means, [2.5, 97.5])
     return {"videos": len(diff), "difference": round(float(diff.mean()), 4),
-            "interval": [round(float(low), 4), round(float(high), 4)], "p": float(f"{p:.3g}"),
+            "interval": [round(float(low), 4), round(float(high), 4)], "p": float(p_value(p)),
             "verdict": verdict(p, float(diff.mean()))}

@@ -109,3 +109,21 @@ def paste_copies(images: torch.Tensor, index: torch.Tensor, all_images: torch.Te
         images[rows] = copy_letter(images[rows], all_images[first[rows]], letters[rows, slot, :2],
                                    slot_centres[rows, slot].float() + jitter, letters[rows, slot, 2], halo, soften)
     return images
+
+
+@dataclass
+class CopyPainter:
+    """What `train_ocr` calls on each batch before augmenting it: `paste_copies` with these sources and
+    params. The OCR stage trains with one; the judge, which never learns a model's drawing, without."""
+
+    sources: CopySources
+    params: OcrParams
+
+    @property
+    def frames(self) -> int:
+        """How many training frames have letters that may be drawn as copies."""
+        return int((self.sources.first >= 0).sum())
+
+    def __call__(self, images: torch.Tensor, index: torch.Tensor, all_images: torch.Tensor,
+                 slot_centres: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        return paste_copies(images, index, all_images, self.sources, slot_centres, generator, self.params)

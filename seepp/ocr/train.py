@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -17,7 +18,16 @@ from seepp.nn import training
 from seepp.nn.crops import crops_at, images_to_tensor
 from seepp.ocr import model as ocr_model
 from seepp.ocr.augment import augment
-from seepp.ocr.paste import CopySources, paste_copies
+
+
+class BatchPainter(Protocol):
+    """Draws over a batch before it is augmented (`seepp.ocr.paste.CopyPainter`: letters as a pixel-moving
+    video model draws them); `frames`: how many training frames it may draw on."""
+
+    frames: int
+
+    def __call__(self, images: torch.Tensor, index: torch.Tensor, all_images: torch.Tensor,
+                 slot_centres: torch.Tensor, generator: torch.Generator) -> torch.Tensor: ...
 
 
 def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
@@ -99,10 +109,8 @@ def validation_score(net: ocr_model.OcrNet, data: FrameSet, device) -> float:
 
 
 def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, show_progress: bool = True,
-              copies: CopySources | None = None, validation: FrameSet | None = None) -> dict:
-    """Train on `data` (augmented per batch, on the CPU: with `copies`, placed letters are
-    sometimes drawn as a pixel-moving video model draws them, see `seepp.ocr.paste`; `params` must then
-    be OcrParams) and save to out_dir/ocr.pt: the last epoch's weights, or with `validation` (keyframes)
+              paint: BatchPainter | None = None, validation: FrameSet | None = None) -> dict:
+    """Train on `data` (augmented per batch, on the CPU, after `paint` draws over it) and save to out_dir/ocr.pt: the last epoch's weights, or with `validation` (keyframes)
     the epoch that reads them best. The network trains on CUDA where torch sees a GPU."""
     from seepp.core.progress import progress_bar
 
@@ -123,8 +131,8 @@ def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, sho
             losses = []
             for start in range(0, len(data), params.batch_size):
                 batch = order[start:start + params.batch_size]
-                inputs = images[batch] if copies is None else paste_copies(
-                    images[batch], batch, images, copies, targets["centres"][batch, :N_SLOTS], generator, params)
+                inputs = images[batch] if paint is None else paint(
+                    images[batch], batch, images, targets["centres"][batch, :N_SLOTS], generator)
                 inputs = augment(inputs, generator, params.blur_max, params.noise_max)
                 parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
                                       generator, locator_frames=params.locator_frames)
@@ -147,7 +155,7 @@ def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, sho
         net.load_state_dict(best[1])
     ocr_model.save(net.cpu(), Path(out_dir), {"trained_frames": len(data), "steps": step})
     return {"frames": len(data), "steps": step,
-            "copied_letter_frames": 0 if copies is None else int((copies.first >= 0).sum()),
+            "copied_letter_frames": 0 if paint is None else paint.frames,
             "epoch_losses": [round(v, 5) for v in epoch_losses],
             **({"validation_exact_per_epoch": scores, "epoch_kept": best[0]} if best is not None else {}),
             "parameters": sum(p.numel() for p in net.parameters())}
