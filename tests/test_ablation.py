@@ -78,7 +78,7 @@ def test_queueing_refuses_untracked_files_the_experiments_would_run_without(tmp_
 
 
 def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
-    from seepp.experiments.gate import check, write_baseline
+    from seepp.experiments.gate import check, moved_summary, write_baseline
 
     def git(*args):
         subprocess.run(["git", "-c", "user.email=t@t", "-c", "user.name=t", *args], cwd=tmp_path, check=True,
@@ -126,6 +126,9 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
     assert [(row["key"], row["change"]) for row in moved] == [
         ("constrained.task_success", -50.0), ("final_frame_letter.accuracy", -2.17), ("loss.final", 0.9),
         ("per_keyframe.0.letter", 1.0)]
+    assert moved_summary(moved + [{"file": "metrics/video.json", "key": "new", "old": None, "new": 1, "change": None}]) \
+        == ["metrics/planner.json: 1 moved; most: constrained.task_success 100.0 -> 50.0",
+            "metrics/video.json: 3 moved, 1 appeared; most: loss.final 1.0 -> 1.9"]  # +90 %: the most, relative
     assert broken == [
         "this run: metrics/planner.json hash = 'abd', the baseline's is 'abc' (it must be equal: if the change is "
         "meant, `seepp check --update` in the same commit)",

@@ -11,6 +11,7 @@ import yaml
 from PIL import Image
 
 import seepp as seepp_package
+from seepp.cli.app import app as seepp_app
 from tests.conftest import REPO
 
 pytestmark = pytest.mark.slow  # every test here runs the command in a subprocess
@@ -152,6 +153,17 @@ def test_bad_arguments_are_answered_before_torch_or_pybullet_load(tmp_path, args
     assert not imported & {"torch", "pybullet", "transformers"}
 
 
+def test_a_file_that_is_no_image_is_answered_before_torch_loads(tmp_path):
+    (tmp_path / "notes.png").write_text("not a picture")
+    (tmp_path / "dvc.yaml").write_text("stages: {}\n")  # a workspace, so the default model path is looked for
+    result = subprocess.run([sys.executable, "-X", "importtime", "-m", "seepp.cli", "read", "notes.png"],
+                            capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    imported = {line.split("|")[-1].strip() for line in result.stderr.splitlines() if line.startswith("import time:")}
+    said = [line for line in result.stderr.splitlines() if not line.startswith("import time:")]
+    assert result.returncode == 2 and len(said) == 1 and "notes.png" in said[0], result.stderr[-500:]
+    assert "torch" not in imported
+
+
 def test_help_and_version_like_any_command_line_tool():
     short, long = seepp("-h"), seepp("--help")
     assert short.returncode == 0 and short.stdout == long.stdout and "imagine" in short.stdout
@@ -176,3 +188,37 @@ def test_commands_say_when_the_workspace_models_are_ci_sized(tmp_path, default_p
         result = seepp("plan", "mate", "--seed", "1", cwd=tmp_path)
         assert result.returncode == 2 and "dvc repro planner_train" in result.stderr  # no model here
         assert ("note: params.yaml is the ci profile's" in result.stderr) == noted
+
+
+def test_every_commands_help_fits_80_columns_reads_flags_as_flags_and_has_an_example():
+    """Plain text (no boxes, so a pipe or a CI log reads it as a terminal does), within 80 columns, flags
+    without a `<bool>` beside them, and at least one example."""
+    import typer.main
+
+    group = typer.main.get_command(seepp_app)
+    commands = [[name] for name in group.commands if name != "bench"]
+    commands += [["bench", name] for name in group.commands["bench"].commands]
+    assert len(commands) >= 20
+    for group_help in (seepp("-h").stdout, seepp("bench", "-h").stdout):  # each command's line whole
+        assert "..." not in group_help.split("Commands:")[1] and max(map(len, group_help.splitlines())) <= 80
+    for command in commands:
+        result = seepp(*command, "-h")
+        assert result.returncode == 0, result.stderr
+        lines = result.stdout.splitlines()
+        assert max(map(len, lines)) <= 80 and not set(result.stdout) & set("│╭╰─"), command
+        assert "<bool>" not in result.stdout and "\n  Example" in result.stdout, command
+        assert any(line.strip().startswith(f"seepp {' '.join(command)}") for line in lines), command
+
+
+def test_tables_fit_the_width_as_columns_or_as_a_block_per_row(capsys):
+    from seepp.cli.app import print_table
+
+    rows = [["workspace", "0.813 (0.862)", "70.0"], ["csm-unseen", "0.7 (0.862)", "-"]]
+    print_table("runs", ["run", "SSIM", "spelled %"], rows, right=("SSIM", "spelled %"), width=40)
+    assert capsys.readouterr().out.splitlines() == [
+        "runs", "run                  SSIM  spelled %", "----------  -------------  ---------",
+        "workspace   0.813 (0.862)       70.0", "csm-unseen    0.7 (0.862)          -"]
+    print_table("runs", ["run", "SSIM", "spelled %"], rows, note="in brackets: copying the initial frame", width=30)
+    assert capsys.readouterr().out.splitlines() == [
+        "runs", "", "run: workspace", "  SSIM       0.813 (0.862)", "  spelled %  70.0", "", "run: csm-unseen",
+        "  SSIM       0.7 (0.862)", "  spelled %  -", "", "in brackets: copying the", "initial frame"]

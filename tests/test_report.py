@@ -363,14 +363,19 @@ def test_exps_prints_every_runs_headline_in_a_terminal_width(tmp_path):
         (folder / "metrics" / "video.json").write_text(json.dumps(video))
         (folder / "params.yaml").write_text("seed: 0\n")
     (tmp_path / "metrics" / "spell.json").write_text(json.dumps(spell))
-    env = {**os.environ, "COLUMNS": "100"}
-    shown = subprocess.run([sys.executable, "-m", "seepp.cli", "exps"], cwd=tmp_path, capture_output=True, text=True,
-                           env=env, timeout=120)
-    assert shown.returncode == 0, shown.stderr
-    assert max(map(len, shown.stdout.splitlines())) <= 100
-    assert "│ workspace " in shown.stdout and "│ csm-unseen " in shown.stdout and "(0.862)" in shown.stdout
-    # imagination-checked (the free plan alone), in the last column
-    assert re.search(r"│ +70\.0 │\n", shown.stdout) and re.search(r"│ +\(20\.0\) │\n", shown.stdout)
+    def shown(columns: int) -> str:
+        result = subprocess.run([sys.executable, "-m", "seepp.cli", "exps"], cwd=tmp_path, capture_output=True,
+                                text=True, env={**os.environ, "COLUMNS": str(columns)}, timeout=120)
+        assert result.returncode == 0, result.stderr
+        assert max(map(len, result.stdout.splitlines())) <= columns  # plain text, nothing cut to an ellipsis
+        return result.stdout
+
+    wide = shown(140)  # a row a line, the imagination-checked (the free plan alone) in the last column
+    assert re.search(r"\nworkspace +ecsm_copy +random +0\.813 \(0\.862\) .* 70\.0 \(20\.0\)\n", wide)
+    assert re.search(r"\ncsm-unseen +csm +unseen ", wide)
+    narrow = shown(80)  # a block a run: its name, then a line per column
+    assert "\nrun: workspace\n" in narrow and "\nrun: csm-unseen\n" in narrow
+    assert re.search(r"\n  SSIM +0\.813 \(0\.862\)\n", narrow) and re.search(r"\n  spelled % +70\.0 \(20\.0\)\n", narrow)
     listed = json.loads(subprocess.run([sys.executable, "-m", "seepp.cli", "exps", "--json"], cwd=tmp_path,
                                        capture_output=True, text=True, timeout=120).stdout)
     assert [r["run"] for r in listed] == ["workspace", "csm-unseen"]

@@ -11,7 +11,7 @@ from seepp.core.paths import PARAMS_FILE
 
 HELP = {"help_option_names": ["-h", "--help"]}
 app = typer.Typer(help="See-PP: language-guided cognitive planning with video prediction.", context_settings=HELP,
-                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None)
 bench_app = typer.Typer(help="Measure speed and memory.", no_args_is_help=True, context_settings=HELP)
 app.add_typer(bench_app, name="bench")
 
@@ -124,3 +124,43 @@ def note_small_models() -> None:
     if profile_of(params) == "ci":
         print("note: params.yaml is the ci profile's, so the models here are ci-sized (seconds of training on "
               "24 videos): `dvc repro` trains the default ones", file=sys.stderr)
+
+
+def example(*commands: str) -> str:
+    """A command's help epilog: its examples, kept as written (click's \\b: no re-wrapping); a line that starts
+    with a space goes on the command above it."""
+    several = sum(not line.startswith(" ") for line in commands) > 1
+    return "\b\nExample" + "s" * several + ":\n" + "\n".join(f"  {line}" for line in commands)
+
+
+def output_width() -> int:
+    """$COLUMNS, else the terminal's columns, else 80 (a pipe, a CI log)."""
+    import shutil
+
+    return shutil.get_terminal_size((80, 24)).columns
+
+
+def print_table(title: str, headers: list[str], rows: list[list[str]], right: tuple[str, ...] = (),
+                note: str | None = None, width: int | None = None) -> None:
+    """Plain text within `width` (default: `output_width()`): aligned columns where they fit, else one block
+    per row (its first cell, then `header: cell` a line), so nothing is cut to an ellipsis."""
+    import textwrap
+
+    width = width or output_width()
+    sizes = [max([len(header), *(len(row[i]) for row in rows)]) for i, header in enumerate(headers)]
+    lines = textwrap.wrap(title, width)
+    if sum(sizes) + 2 * (len(sizes) - 1) <= width:
+        def line(cells):
+            return "  ".join(cell.rjust(size) if header in right else cell.ljust(size)
+                             for cell, size, header in zip(cells, sizes, headers)).rstrip()
+
+        lines += [line(headers), line(["-" * size for size in sizes]), *map(line, rows)]
+    else:
+        label = max(map(len, headers[1:]))
+        for row in rows:
+            lines += ["", *textwrap.wrap(f"{headers[0]}: {row[0]}", width)]
+            lines += [textwrap.fill(f"  {header.ljust(label)}  {cell}", width, subsequent_indent=" " * (label + 4))
+                      for header, cell in zip(headers[1:], row[1:])]
+    if note:
+        lines += [""] + textwrap.wrap(note, width)
+    typer.echo("\n".join(lines))

@@ -6,16 +6,15 @@ import json
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
-from seepp.cli.app import ParamsOption, at_least, bench_app
+from seepp.cli.app import ParamsOption, at_least, bench_app, example, print_table
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, TEXT_ENCODER_DIR, VIDEO_DIR
 
 
-@bench_app.command("plan")
+@bench_app.command("plan", short_help="Plans/s on this machine's CPU.",
+                   epilog=example("seepp bench plan --plans 50"))
 def bench_plan_command(model: Path = typer.Option(PLANNER_DIR, help="planner folder"),
                        plans: int = typer.Option(20, help="plans per measurement"),
                        as_json: bool = typer.Option(False, "--json", help="print JSON")):
@@ -29,7 +28,8 @@ def bench_plan_command(model: Path = typer.Option(PLANNER_DIR, help="planner fol
     _print_rows("seepp bench plan (CPU)", bench_plan(model, plans, show_progress=not as_json), headers, as_json)
 
 
-@bench_app.command("render")
+@bench_app.command("render", short_help="Videos/s, frames/s and peak memory of rendering.",
+                   epilog=example("seepp bench render --videos 10 --workers 2"))
 def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option(20, help="videos per mode"),
                          workers: int = typer.Option(None, help="render stage processes (default: $SEEPP_WORKERS "
                                                                 "or one per core)"),
@@ -50,7 +50,8 @@ def bench_render_command(params: Path = ParamsOption, videos: int = typer.Option
     _print_rows("seepp bench render", rows, headers, as_json)
 
 
-@bench_app.command("ocr")
+@bench_app.command("ocr", short_help="Frames/s and peak memory of the OCR.",
+                   epilog=example("seepp bench ocr --frames 512 --json"))
 def bench_ocr_command(model: Path = typer.Option(OCR_DIR, help="OCR folder"),
                       manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder (frames to read)"),
                       frames: int = typer.Option(256, help="keyframes to read"),
@@ -65,7 +66,8 @@ def bench_ocr_command(model: Path = typer.Option(OCR_DIR, help="OCR folder"),
     _print_rows("seepp bench ocr (CPU)", bench_ocr(model, manifests, frames), headers, as_json)
 
 
-@bench_app.command("train")
+@bench_app.command("train", short_help="Training frames/s of each video model.",
+                   epilog=example("seepp bench train --steps 10"))
 def bench_train_command(params: Path = ParamsOption,
                         manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
                         steps: int = typer.Option(5, help="training steps per model (after one warm-up step)"),
@@ -82,7 +84,7 @@ def bench_train_command(params: Path = ParamsOption,
                 headers, as_json)
 
 
-@bench_app.command("imagine")
+@bench_app.command("imagine", epilog=example("seepp bench imagine --repeats 3"))
 def bench_imagine_command(model: Path = typer.Option(VIDEO_DIR, help="video model folder"),
                           manifests: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
                           repeats: int = typer.Option(5, help="timed runs per row"),
@@ -106,9 +108,5 @@ def _print_rows(title: str, rows: list[dict], headers: dict[str, str], as_json: 
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
-    table = Table(title=title)
-    for key in rows[0]:
-        table.add_column(headers[key], justify="left" if key in ("mode", "model") else "right")
-    for row in rows:
-        table.add_row(*(str(v) for v in row.values()))
-    Console().print(table)
+    print_table(title, [headers[key] for key in rows[0]], [[str(v) for v in row.values()] for row in rows],
+                right=tuple(headers[key] for key in rows[0] if key not in ("mode", "model")))

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import OUTPUTS, ParamsOption, app, at_least, found, video_id_of, video_row, writable_file
+from seepp.cli.app import OUTPUTS, ParamsOption, app, at_least, example, found, video_id_of, video_row, writable_file
 from seepp.core.files import write_json
 from seepp.core.params import load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR
 
 
-@app.command()
+@app.command(epilog=example("seepp render --out outputs/raw --workers 2"))
 def render(params: Path = ParamsOption, out: Path = typer.Option(RAW_DIR, help="output folder"),
            workers: int = typer.Option(0, help="worker processes (0: one per CPU core, or $SEEPP_WORKERS)"),
            quiet: bool = typer.Option(False, help="no progress bar")):
@@ -26,7 +26,8 @@ def render(params: Path = ParamsOption, out: Path = typer.Option(RAW_DIR, help="
                f"rejected episodes -> {out}")
 
 
-@app.command()
+@app.command(epilog=example("seepp manifest --raw outputs/raw --out outputs/manifests \\",
+                            "  --metrics outputs/data.json"))
 def manifest(params: Path = ParamsOption, raw: Path = typer.Option(RAW_DIR, help="render's output"),
              out: Path = typer.Option(MANIFEST_DIR, help="manifest folder"),
              metrics: Path = typer.Option(DATA_METRICS, help="metrics file")):
@@ -38,7 +39,8 @@ def manifest(params: Path = ParamsOption, raw: Path = typer.Option(RAW_DIR, help
     typer.echo(f"{result['videos']} videos, {result['frames']} frames, {result['words']} words -> {out}")
 
 
-@app.command()
+@app.command(short_help="One video's keyframes beside its plan, and a GIF of it.",
+             epilog=example('seepp show v00007 --out outputs/v00007.png', 'seepp show v00007 --keyframe 2'))
 def show(video_id: str, out: Path = typer.Option(None, help="keyframe strip PNG (default outputs/VIDEO_ID.png)"),
          gif: Path = typer.Option(None, help="GIF of all frames (default: --out with .gif)"),
          keyframe: int = typer.Option(None, help="instead, write keyframe K (0: the initial frame) alone, as stored, "

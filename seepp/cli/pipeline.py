@@ -5,10 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.table import Table
-
-from seepp.cli.app import app, writable_file, writable_folder
+from seepp.cli.app import app, example, output_width, print_table, writable_file, writable_folder
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
@@ -16,7 +13,8 @@ from seepp.core.registry import MODELS, SPLITS
 from seepp.experiments.gate import BASELINE, FLOORS
 
 
-@app.command()
+@app.command(short_help="The paper's tables, figures and gallery from every run.",
+             epilog=example("seepp report --out outputs/tables.md"))
 def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
            figures: Path = typer.Option(FIGURES_DIR, help="folder for the figures")):
     """The paper's tables with every evaluated run (workspace, DVC experiments, saved ablation runs) beside the
@@ -29,7 +27,8 @@ def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
     typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
 
 
-@app.command()
+@app.command(short_help="Every model on every split, as DVC experiments.",
+             epilog=example("seepp ablate --models csm,ecsm --splits random"))
 def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
@@ -67,7 +66,8 @@ def _cell(value, form: str = "", paired=None) -> str:
     return text + (f" ({format(paired, form)})" if isinstance(paired, float) else "")
 
 
-@app.command()
+@app.command(short_help="Every evaluated run's headline numbers, a row each.",
+             epilog=example("seepp exps --all"))
 def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
          every: bool = typer.Option(False, "--all", help="also runs at other params than the workspace's")):
     """Every evaluated run (the workspace, DVC experiments, saved ablation runs) in one table a terminal
@@ -84,51 +84,50 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
         return
     if not rows:
         raise SeeppError("no evaluated run here (`dvc repro evaluate`, or `seepp ablate`)")
-    table = Table(title="evaluated runs" + ("" if every else " at the workspace's params (--all: every run)"),
-                  caption="in brackets: copying the initial frame. L&C: letter & color on the final keyframe against "
-                          "the plan, the constrained planner feeding it, read by the independent judge (-: not "
-                          "re-judged) and by the OCR (the loop's reader). "
-                          "Trained on: training videos (held-out ones apart). Spelled: the `spell` stage's "
-                          "imagination-checked plans spelling the word in pybullet (the free plan alone)")
-    for header in ("run", "model", "split", "SSIM", "judge L&C %", "OCR L&C %", "trained on", "held-out MSE",
-                   "spelled %"):
-        table.add_column(header, justify="left" if header in ("run", "model", "split") else "right",
-                         no_wrap=header in ("run", "model"))
-    for row in rows:
-        model = row["model"] + ("" if row["mode"] == "keyframe" else f" ({row['mode']})")
-        table.add_row(row["run"], model, row["split"], _cell(row["ssim"], ".3f", row["copy_initial_ssim"]),
-                      _cell(row["judge_both"], ".2f"), _cell(row["ocr_both"], ".2f"),
-                      _cell(row["train_videos"]),
-                      _cell(row["held_out_imagined_mse"], ".5f", row["held_out_copy_initial_mse"]),
-                      _cell(row["spelled_imagination_checked"], ".1f", row["spelled_free_plan"]))
-    Console().print(table)
+    headers = ["run", "model", "split", "SSIM", "judge L&C %", "OCR L&C %", "trained on", "held-out MSE", "spelled %"]
+    table = [[row["run"], row["model"] + ("" if row["mode"] == "keyframe" else f" ({row['mode']})"), row["split"],
+              _cell(row["ssim"], ".3f", row["copy_initial_ssim"]), _cell(row["judge_both"], ".2f"),
+              _cell(row["ocr_both"], ".2f"), _cell(row["train_videos"]),
+              _cell(row["held_out_imagined_mse"], ".5f", row["held_out_copy_initial_mse"]),
+              _cell(row["spelled_imagination_checked"], ".1f", row["spelled_free_plan"])] for row in rows]
+    print_table("evaluated runs" + ("" if every else " at the workspace's params (--all: every run)"), headers, table,
+                right=tuple(headers[3:]),
+                note="In brackets: copying the initial frame. L&C: letter & color on the final keyframe against the "
+                     "plan, the constrained planner feeding it, read by the independent judge (-: not re-judged) and "
+                     "by the OCR (the loop's reader). Trained on: training videos (held-out ones apart). Spelled: the "
+                     "`spell` stage's imagination-checked plans spelling the word in pybullet (the free plan alone).")
 
 
-@app.command()
+@app.command(short_help="CI's gate: what moved, the rules, dvc.lock against code.",
+             epilog=example("seepp check --run /tmp/ci-run --all"))
 def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
           baseline: Path = typer.Option(BASELINE, help="the committed baseline"),
           floors: Path = typer.Option(FLOORS, help="the rules: exact values, floors, tolerances"),
           run: Path = typer.Option(None, help="where the ci run's metrics are (default: here; `./dev.sh test` "
-                                   "runs it in a scratch copy)")):
+                                   "runs it in a scratch copy)"),
+          every: bool = typer.Option(False, "--all", help="list every metric that moved, not a line per file")):
     """CI's gate, after `seepp repro --profile ci`: what moved against the committed baseline; the rules of
     .ci/floors.yaml (the dataset's hash, learning floors, tolerances, the committed results' floors); and the
     committed dvc.lock against the committed code. Exit 2 when anything is broken."""
+    import textwrap
+
     from seepp.experiments.gate import check as run_check
-    from seepp.experiments.gate import write_baseline
+    from seepp.experiments.gate import moved_summary, write_baseline
 
     if update:
         written = write_baseline(Path.cwd(), baseline, run)
         typer.echo(f"{baseline}: {sum(map(len, written['metrics'].values()))} metrics at {written['commit'][:10]}")
         return
     moved, broken = run_check(Path.cwd(), baseline, floors, run)
-    if moved:
-        table = Table(title=f"metrics that moved against {baseline}")
-        for header in ("file", "metric", "baseline", "now", "change"):
-            table.add_column(header)
-        for row in moved:
-            table.add_row(row["file"], row["key"], *("-" if row[k] is None else str(row[k])
-                                                     for k in ("old", "new", "change")))
-        Console().print(table)
+    if moved and every:
+        print_table(f"metrics that moved against {baseline}", ["file", "metric", "baseline", "now", "change"],
+                    [[row["file"], row["key"], *("-" if row[k] is None else str(row[k])
+                                                 for k in ("old", "new", "change"))] for row in moved],
+                    right=("baseline", "now", "change"))
+    elif moved:
+        typer.echo(f"{len(moved)} metrics moved against {baseline} (`--all` lists each):")
+        for line in moved_summary(moved):
+            typer.echo(textwrap.fill(line, output_width(), initial_indent="  ", subsequent_indent="    "))
     else:
         typer.echo(f"no metric moved against {baseline}")
     for line in broken:
@@ -138,7 +137,8 @@ def check(update: bool = typer.Option(False, "--update", help="write the baselin
     typer.echo(f"every rule holds ({floors}) and the committed dvc.lock matches the committed code")
 
 
-@app.command()
+@app.command(short_help="Rewrite the docs' tables from metrics/tables.md.",
+             epilog=example("seepp docs --check"))
 def docs(check: bool = typer.Option(False, "--check", help="only say which documents are stale (exit 2 if any)")):
     """Rewrite the tables of README.md and docs/*.md that are generated from metrics/tables.md.
 
@@ -151,7 +151,8 @@ def docs(check: bool = typer.Option(False, "--check", help="only say which docum
     typer.echo(f"rewrote {', '.join(map(str, stale))}" if stale else "every generated table matches metrics/tables.md")
 
 
-@app.command()
+@app.command(short_help="Each stage's code deps in dvc.yaml against its imports.",
+             epilog=example("seepp deps --write"))
 def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's code deps instead of listing "
                                     "the differences")):
     """Each stage's code deps in dvc.yaml against the files its script imports (so a change re-runs exactly the
@@ -173,13 +174,15 @@ def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's c
     typer.echo("dvc.yaml: every stage's code deps are the files it imports")
 
 
-@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+             short_help="Run the DVC pipeline, a profile's params checked first.",
+             epilog=example("seepp repro",
+                            "seepp repro planner_train",
+                            "seepp repro --profile ci   (`git checkout params.yaml`: default again)"))
 def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)")):
     """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides. The params the
     run would have (the profile's and any `-S key=value` applied) are checked first, before DVC checks
-    anything out.
-
-    Example: `seepp repro --profile ci`, then `git checkout params.yaml` to return to the default profile."""
+    anything out."""
     from seepp.core.params import check_params, read_params_file
     from seepp.experiments import profiles
     from seepp.experiments.ablation import dvc_environment

@@ -7,14 +7,15 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import OUTPUTS, app, at_least, found, note_small_models, task_of, video_row, writable_file
+from seepp.cli.app import OUTPUTS, app, at_least, example, found, note_small_models, task_of, video_row, writable_file
 from seepp.core.errors import SeeppError
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, VIDEO_DIR
 
 MAX_K = 64  # plans imagined for one task
 
 
-@app.command()
+@app.command(short_help="See, plan, imagine, act: spell a word in pybullet.",
+             epilog=example('seepp spell "Spell the word QUIZ" --seed 1 --gif outputs/quiz.gif'))
 def spell(task: str = typer.Argument(..., help='e.g. "Spell the word QUIZ" (or "quiz")'),
           seed: int = typer.Option(None, help="a fresh scene for the word, sampled from this seed (acted in)"),
           scene: str = typer.Option(None, help="or VIDEO_ID: a dataset video's scene (acted in)"),

@@ -10,16 +10,16 @@ import json
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from seepp.cli.app import (
     OUTPUTS,
     ParamsOption,
     app,
     at_least,
+    example,
     found,
     note_small_models,
+    print_table,
     task_of,
     video_row,
     writable_file,
@@ -34,7 +34,9 @@ MAX_SAMPLES = 64  # imagined samples of one task, each a row of the GIF
 MAX_EMBED_CHARS = 300  # a phrase to embed; CLIP reads 77 tokens, MiniLM 256 word pieces
 
 
-@app.command()
+@app.command(short_help="Plan a task: its 4 instructions, one a line.",
+             epilog=example('seepp plan "Spell the word MATE" --seed 3',
+                            "seepp plan mate --scene v00007 --num-plans 4"))
 def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "spell the word mate", or "mate")'),
          num_plans: int = typer.Option(1, "--num-plans", help="sample N plans (1: the greedy plan; at most 256)"),
          scene: str = typer.Option(None, help="VIDEO_ID whose scene the scene-aware planner sees"),
@@ -48,7 +50,10 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
          sample_seed: int = typer.Option(0, help="seed of the sampled plans (--num-plans > 1)"),
          free: bool = typer.Option(False, "--free", help="the language model alone, without grammar-constrained "
                                    "decoding (which only lets it write valid plans)")):
-    """Plan a task: the 4 instructions, one a line, in the grammar's exact templates."""
+    """Plan a task: the 4 instructions, one a line, in the grammar's exact templates.
+
+    A scene-aware planner (every profile's) plans for the objects of a scene: give one of --scene, --image
+    and --seed."""
     task, word = task_of(task)
     at_least(num_plans, 1, "--num-plans", MAX_PLANS)
     at_least(sample_seed, 0, "--sample-seed")
@@ -94,7 +99,8 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
         typer.echo("\n".join(step["text"] for step in entry["steps"]) or "(the planner's output does not parse)")
 
 
-@app.command()
+@app.command(short_help="Plan a task, then imagine it with the video model.",
+             epilog=example('seepp imagine "Spell the word MATE" --seed 3 --out outputs/mate.gif'))
 def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "mate")'),
             scene: str = typer.Option(None, help="VIDEO_ID: start from that dataset video's first frame "
                                       "(its ground truth goes beside the imagined frames)"),
@@ -194,13 +200,16 @@ def _require_file(path: Path | None, what: str) -> None:
 
 def _read_frame(image: Path, model: Path):
     from seepp.data.frames import read_image_file
+
+    frame = read_image_file(image)  # a file that is no image is said before torch loads
     from seepp.ocr.model import OcrReader
 
-    frame = read_image_file(image)
     return OcrReader(model).read(frame[None])[0]
 
 
-@app.command()
+@app.command(short_help="Read a frame with the OCR: the board and the inventory.",
+             epilog=example("seepp show v00007 --keyframe 4 --out outputs/v00007-final.png",
+                            "seepp read outputs/v00007-final.png"))
 def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL reads), square; resized to "
                                       "64x64 by area averaging if it is another size"),
          model: Path = typer.Option(OCR_DIR, help="OCR folder"),
@@ -214,17 +223,15 @@ def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL 
     if as_json:
         typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))
         return
-    table = Table(title=f"board in {image}: {reading.word}")
-    for column in ("slot", "letter", "color", "confidence"):
-        table.add_column(column, justify="right" if column == "confidence" else "left")
-    for name, obj, confidence in zip(SLOTS, reading.board, reading.slot_confidence):
-        table.add_row(name, obj.letter if obj else "(empty)", obj.color if obj else "", f"{confidence:.3f}")
-    console = Console()
-    console.print(table)
-    console.print("inventory: " + (", ".join(o.text for o in reading.inventory) or "(nothing read)"))
+    print_table(f"board in {image}: {reading.word}", ["slot", "letter", "color", "confidence"],
+                [[name, obj.letter if obj else "(empty)", obj.color if obj else "", f"{confidence:.3f}"]
+                 for name, obj, confidence in zip(SLOTS, reading.board, reading.slot_confidence)],
+                right=("confidence",))
+    typer.echo("inventory: " + (", ".join(o.text for o in reading.inventory) or "(nothing read)"))
 
 
-@app.command()
+@app.command(short_help="A text's nearest scene objects, by the text encoder.",
+             epilog=example('seepp embed "the purple F" --top 3'))
 def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
           top: int = typer.Option(5, help="how many nearest concepts to print"),
           encoder_dir: Path = typer.Option(TEXT_ENCODER_DIR, "--encoder", help="text_encoder stage's folder"),
@@ -262,9 +269,5 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
     if as_json:
         typer.echo(json.dumps({"text": text, "encoder": encoder.identity, "nearest": rows}, indent=2))
         return
-    table = Table(title=f"{text!r} with {encoder.identity}")
-    table.add_column("nearest")
-    table.add_column("cosine", justify="right")
-    for row in rows:
-        table.add_row(row["object"], f"{row['similarity']:.4f}")
-    Console().print(table)
+    print_table(f"{text!r} with {encoder.identity}", ["nearest", "cosine"],
+                [[row["object"], f"{row['similarity']:.4f}"] for row in rows], right=("cosine",))

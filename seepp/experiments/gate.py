@@ -86,6 +86,24 @@ def diff(old: dict, new: dict) -> list[dict]:
     return rows
 
 
+def moved_summary(moved: list[dict]) -> list[str]:
+    """`diff`'s rows in a line per metrics file: how many moved, appeared or went, and the one that moved most
+    (relative to its baseline), so a CI log shows what changed without hundreds of rows."""
+    lines = []
+    for name in sorted({row["file"] for row in moved}):
+        rows = [row for row in moved if row["file"] == name]
+        changed = [row for row in rows if row["change"] is not None]
+        parts = [f"{len(changed)} moved"] if changed else []
+        parts += [f"{count} {what}" for what, count in (("appeared", sum(row["old"] is None for row in rows)),
+                                                       ("went", sum(row["new"] is None for row in rows))) if count]
+        line = f"{name}: {', '.join(parts)}"
+        if changed:
+            most = max(changed, key=lambda row: abs(row["change"]) / max(abs(row["old"]), 1e-12))
+            line += f"; most: {most['key']} {most['old']} -> {most['new']}"
+        lines.append(line)
+    return lines
+
+
 def _matching(rules: dict, metrics: dict, name: str) -> list[tuple[str, object, object]]:
     """(key, rule, value) for each rule of file `name`; a pattern rule applies to every key it matches."""
     found = []
