@@ -3,6 +3,8 @@
 # changes) and runs the project's two jobs:
 #   ./dev.sh repro [--profile NAME]   the DVC pipeline (default profile: params.yaml)
 #   ./dev.sh test                     the test suite, the whole pipeline on the ci profile (in a scratch copy), then its gate
+#   ./dev.sh pull                     the default run's trained models from remote/ (seepp pull)
+#   ./dev.sh seepp ARGS               one seepp command inside the environment
 #   ./dev.sh shell                    a shell inside the environment
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -51,6 +53,8 @@ case "${1:-}" in
         seepp check --run "$scratch" || { echo "dev.sh: the ci run is kept in $scratch" \
             "(\`seepp check --update --run $scratch\` writes the baseline from it)" >&2; exit 1; }
         rm -rf "$scratch" ;;
+    pull) seepp pull ;;
+    seepp) shift; exec seepp "$@" ;;
     shell) exec "${SHELL:-bash}" ;;
-    *) echo "usage: ./dev.sh repro [--profile NAME] | test [PYTEST ARGS] | shell" >&2; exit 2 ;;
+    *) echo "usage: ./dev.sh repro [--profile NAME] | test [PYTEST ARGS] | pull | seepp ARGS | shell" >&2; exit 2 ;;
 esac

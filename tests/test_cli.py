@@ -186,7 +186,7 @@ def test_commands_say_when_the_workspace_models_are_ci_sized(tmp_path, default_p
     for params, noted in ((ci, True), (default_params, False)):
         (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
         result = seepp("plan", "mate", "--seed", "1", cwd=tmp_path)
-        assert result.returncode == 2 and "dvc repro planner_train" in result.stderr  # no model here
+        assert result.returncode == 2 and "`seepp pull` fetches" in result.stderr  # no model here
         assert ("note: params.yaml is the ci profile's" in result.stderr) == noted
 
 

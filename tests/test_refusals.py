@@ -3,6 +3,7 @@ parameter in each section, a profile that is not a name, bad input to the comman
 
 import copy
 import hashlib
+import json
 import os
 import signal
 import subprocess
@@ -128,6 +129,29 @@ def test_seepp_repro_checks_the_params_its_profile_and_overrides_would_give_befo
         assert result.stderr.strip().splitlines()[-1].startswith("error: params: "), result.stderr
         assert "$ dvc" not in result.stderr  # DVC never started
     assert snapshot(root) == before and (root / "dvc.lock").read_bytes() == lock
+
+
+def test_validate_reads_the_validation_side_and_leaves_the_workspace_as_it_was(workspace):
+    """`seepp validate` on the ci workspace: every validation video of the split imagined and read (4 slots
+    each, the judge's ceiling beside), a constant set for that run alone, and nothing under data/ or models/
+    touched; a bad constant is one line."""
+    root, _ = workspace
+    before = snapshot(root)
+    runs = [seepp("validate", "--json", *extra, cwd=root) for extra in ([], ["--set", "ANGLE_VIEWS=4"])]
+    for result in runs:
+        assert result.returncode == 0, result.stderr[-2000:]
+    plain, tuned = (json.loads(result.stdout) for result in runs)
+    assert (plain["model"], plain["side"], plain["videos"], plain["set"]) == ("ecsm_copy", "validation_random", 4, {})
+    assert tuned["set"] == {"ANGLE_VIEWS": 4}
+    for reading in ("judge_final_board", "ocr_final_board", "judge_ceiling"):
+        assert plain[reading]["slots"] == 16 and 0 <= plain[reading]["both"] <= 100
+    assert set(plain["judge_missed"]) <= set(plain["judge_hits_per_video"]) == {f"vr{i:05d}" for i in range(4)}
+    shown = seepp("validate", "--videos", "1", cwd=root)
+    assert shown.returncode == 0 and "judge on the true board" in shown.stdout, shown.stderr[-2000:]
+    refused = seepp("validate", "--set", "ANGLE_VIEWS=7", cwd=root)
+    assert refused.returncode == 2 and refused.stderr.strip().splitlines() == [
+        "error: --set 'ANGLE_VIEWS=7': ANGLE_VIEWS must be a divisor of the reader's 36 angle bins"]
+    assert snapshot(root) == before
 
 
 def test_a_valid_change_re_runs_only_what_it_touches(workspace):

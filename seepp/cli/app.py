@@ -101,10 +101,20 @@ def task_of(text: str) -> tuple[str, str]:
 
 
 def found(path: Path, option: str) -> Path:
-    """A default input path that is missing outside the repository says so (not that data is missing)."""
-    if not path.exists() and not path.is_absolute() and not Path("dvc.yaml").is_file():
+    """A default input path that is missing outside the repository says so (not that data is missing); a
+    workspace's missing model says how to get it in a minute, and how to train it."""
+    if path.exists() or path.is_absolute():
+        return path
+    if not Path("dvc.yaml").is_file():
         raise SeeppError(f"{path} is relative to the See-PP repository, and {Path.cwd()} is not one (no dvc.yaml): "
                          f"run seepp there, or give {option}")
+    if path.parts[:1] == ("models",):
+        from seepp.experiments.bundle import producing_stage
+
+        stage = producing_stage(Path.cwd(), path)
+        train = f"`dvc repro {stage}` trains it" if stage else "`dvc repro` trains them"
+        raise SeeppError(f"no trained model in {path}: `seepp pull` fetches the default run's models (a minute, "
+                         f"offline); {train} (with the data it needs, about an hour on 2 cores)")
     return path
 
 

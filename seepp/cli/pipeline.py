@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from seepp.cli.app import app, example, output_width, print_table, writable_file, writable_folder
+
+from seepp.cli.app import app, at_least, example, output_width, print_table, writable_file, writable_folder
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
-from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
+from seepp.core.paths import (FIGURES_DIR, JUDGE_DIR, OCR_DIR, PARAMS_FILE, PLANNER_DIR, SIDES_DIR, TABLES,
+                              VIDEO_DIR)
 from seepp.core.registry import MODELS, SPLITS
 from seepp.experiments.gate import BASELINE, FLOORS
 
@@ -98,6 +100,48 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
                      "`spell` stage's imagination-checked plans spelling the word in pybullet (the free plan alone).")
 
 
+@app.command(short_help="The video model on its split's validation side: choose here.",
+             epilog=example("seepp validate --split unseen",
+                            "seepp validate --videos 100 --set ANGLE_VIEWS=6 --set FOREIGN_INK=0.3"))
+def validate(videos: int = typer.Option(None, help="the first N validation videos (default: all)"),
+             split: str = typer.Option(None, help="the validation side of this split (default: the workspace's; "
+                                       "the unseen one's words hold F, J, Q and X)"),
+             samples: int = typer.Option(1, help="z samples per video"),
+             sets: list[str] = typer.Option([], "--set", help="NAME=VALUE: an ecsm_copy imagining constant, for "
+                                            "this run only (ANGLE_VIEWS, TURN_MARGIN, FOREIGN_INK, "
+                                            "FOREIGN_SOFTNESS, SURE_INK)"),
+             as_json: bool = typer.Option(False, "--json", help="print JSON")):
+    """The workspace's video model imagines its split's validation videos (never a training or test scene) as
+    the evaluate stage imagines the test ones: the constrained planner's plans, the final board read by the
+    independent judge and by the OCR, the judge's ceiling on the true board. Every choice (a constant, an
+    epoch, a threshold) is made here; the test side is read by `evaluate` alone, to report."""
+    import json
+
+    from seepp.core.workers import default_workers
+    from seepp.experiments.validation import parse_sets
+    from seepp.experiments.validation import validate as run_validation
+
+    if videos is not None:
+        at_least(videos, 1, "--videos")
+    at_least(samples, 1, "--samples", 16)
+    chosen = parse_sets(sets)
+    if split is not None and split not in SPLITS:
+        raise SeeppError(f"--split must be one of {', '.join(SPLITS)}, got {split!r}")
+    params = load_params()
+    result = run_validation(params, SIDES_DIR, VIDEO_DIR, PLANNER_DIR, OCR_DIR, JUDGE_DIR, videos, samples, chosen,
+                            default_workers(), show_progress=not as_json, split=split)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(f"{result['model']} on {result['side']} ({result['videos']} videos, {samples} sample"
+               f"{'s' * (samples > 1)}{', ' + ', '.join(f'{k}={v}' for k, v in chosen.items()) if chosen else ''})")
+    rows = [[name, f"{reading['both']:.2f}", str(reading["slots"])] for name, reading in
+            (("judge", result["judge_final_board"]), ("judge on the true board", result["judge_ceiling"]),
+             ("OCR", result["ocr_final_board"]))]
+    print_table("final board, letter & color", ["read by", "%", "slots"], rows, right=("%", "slots"))
+    typer.echo(f"videos the judge reads a slot wrong in: {', '.join(result['judge_missed']) or 'none'}")
+
+
 @app.command(short_help="CI's gate: what moved, the rules, dvc.lock against code.",
              epilog=example("seepp check --run /tmp/ci-run --all"))
 def check(update: bool = typer.Option(False, "--update", help="write the baseline from the metrics on disk instead"),
@@ -149,6 +193,29 @@ def docs(check: bool = typer.Option(False, "--check", help="only say which docum
     if check and stale:
         raise SeeppError(f"stale tables in {', '.join(map(str, stale))}: run `seepp docs`")
     typer.echo(f"rewrote {', '.join(map(str, stale))}" if stale else "every generated table matches metrics/tables.md")
+
+
+@app.command(short_help="The default run's trained models, from remote/ (offline).",
+             epilog=example("seepp pull", "seepp spell \"Spell the word QUIZ\" --seed 1"))
+def pull():
+    """Fetch the default run's trained models (planner, OCR, judge, text encoder, video model: about 31 MB)
+    from remote/, the DVC remote kept in the repository, into models/, each file's md5 checked by DVC against
+    dvc.lock: a fresh clone plans, imagines and spells in minutes, without an hour of training."""
+    from seepp.experiments.bundle import pull as pull_models
+
+    stages = pull_models(Path.cwd())
+    typer.echo(f"models/ holds the outputs of {', '.join(stages)} as dvc.lock names them")
+
+
+@app.command(short_help="Write the workspace's models into remote/ (then commit it).",
+             epilog=example("seepp bundle && git add remote dvc.lock"))
+def bundle():
+    """After a retraining on the default profile: push the models dvc.lock names to remote/ and remove the
+    objects there it no longer names, so the bundle holds one run's models. Commit remote/ with dvc.lock."""
+    from seepp.experiments.bundle import bundle as bundle_models
+
+    done = bundle_models(Path.cwd())
+    typer.echo(f"remote/: {done['objects']} objects for {', '.join(done['stages'])}; {done['removed']} removed")
 
 
 @app.command(short_help="Each stage's code deps in dvc.yaml against its imports.",
