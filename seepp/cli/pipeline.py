@@ -196,7 +196,7 @@ def docs(check: bool = typer.Option(False, "--check", help="only say which docum
 
 
 @app.command(short_help="The default run's trained models, from remote/ (offline).",
-             epilog=example("seepp pull", "seepp spell \"Spell the word QUIZ\" --seed 1"))
+             epilog=example("seepp pull", "seepp spell \"Spell the word QUIZ\" --seed 2"))
 def pull():
     """Fetch the default run's trained models (planner, OCR, judge, text encoder, video model: about 31 MB)
     from remote/, the DVC remote kept in the repository, into models/, each file's md5 checked by DVC against

@@ -15,7 +15,7 @@ MAX_K = 64  # plans imagined for one task
 
 
 @app.command(short_help="See, plan, imagine, act: spell a word in pybullet.",
-             epilog=example('seepp spell "Spell the word QUIZ" --seed 1 --gif outputs/quiz.gif'))
+             epilog=example('seepp spell "Spell the word QUIZ" --seed 2 --gif outputs/quiz.gif'))
 def spell(task: str = typer.Argument(..., help='e.g. "Spell the word QUIZ" (or "quiz")'),
           seed: int = typer.Option(None, help="a fresh scene for the word, sampled from this seed (acted in)"),
           scene: str = typer.Option(None, help="or VIDEO_ID: a dataset video's scene (acted in)"),
