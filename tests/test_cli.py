@@ -185,9 +185,11 @@ def test_commands_say_when_the_workspace_models_are_ci_sized(tmp_path, default_p
     shutil.copytree(REPO / "profiles", tmp_path / "profiles")  # a workspace has them beside params.yaml
     for params, noted in ((ci, True), (default_params, False)):
         (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-        result = seepp("plan", "mate", "--seed", "1", cwd=tmp_path)
-        assert result.returncode == 2 and "`seepp pull` fetches" in result.stderr  # no model here
+        result = seepp("plan", "mate", "--seed", "1", "--model", str(tmp_path / "none"), cwd=tmp_path)
+        assert result.returncode == 2 and "dvc repro planner_train" in result.stderr  # no model there
         assert ("note: params.yaml is the ci profile's" in result.stderr) == noted
+    default = seepp("plan", "mate", "--seed", "1", cwd=tmp_path)  # the workspace's own models/ missing
+    assert default.returncode == 2 and "no trained model in models/planner: `seepp pull` fetches" in default.stderr
 
 
 def test_every_commands_help_fits_80_columns_reads_flags_as_flags_and_has_an_example():

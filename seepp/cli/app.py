@@ -101,14 +101,18 @@ def task_of(text: str) -> tuple[str, str]:
 
 
 def found(path: Path, option: str) -> Path:
-    """A default input path that is missing outside the repository says so (not that data is missing); a
-    workspace's missing model says how to get it in a minute, and how to train it."""
-    if path.exists() or path.is_absolute():
-        return path
-    if not Path("dvc.yaml").is_file():
+    """A default input path that is missing outside the repository says so (not that data is missing)."""
+    if not path.exists() and not path.is_absolute() and not Path("dvc.yaml").is_file():
         raise SeeppError(f"{path} is relative to the See-PP repository, and {Path.cwd()} is not one (no dvc.yaml): "
                          f"run seepp there, or give {option}")
-    if path.parts[:1] == ("models",):
+    return path
+
+
+def model_at(path: Path, option: str) -> Path:
+    """A model folder about to load: `found`, and a workspace's missing default model says how to get it in
+    a minute and how to train it."""
+    found(path, option)
+    if not path.exists() and not path.is_absolute() and path.parts[:1] == ("models",):
         from seepp.experiments.bundle import producing_stage
 
         stage = producing_stage(Path.cwd(), path)

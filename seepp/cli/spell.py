@@ -7,7 +7,8 @@ from pathlib import Path
 
 import typer
 
-from seepp.cli.app import OUTPUTS, app, at_least, example, found, note_small_models, task_of, video_row, writable_file
+from seepp.cli.app import (OUTPUTS, app, at_least, example, found, model_at, note_small_models, task_of, video_row,
+                           writable_file)
 from seepp.core.errors import SeeppError
 from seepp.core.paths import MANIFEST_DIR, OCR_DIR, PLANNER_DIR, VIDEO_DIR
 
@@ -55,13 +56,14 @@ def spell(task: str = typer.Argument(..., help='e.g. "Spell the word QUIZ" (or "
     from seepp.video.imagine import VideoPredictor
 
     note_small_models()
-    predictor = VideoPredictor(model)
+    predictor = VideoPredictor(model_at(model, "--model"))
     if not predictor.needs_plan:
         raise SeeppError(f"{predictor.kind} imagines without a plan: it cannot tell plans apart")
     world = World(64) if world_scene is not None else None
     try:
-        result = spell_loop(word, frame, OcrReader(ocr), Planner(planner), predictor_imagine(predictor), k,
-                            sample_seed, act_in(world, world_scene) if world is not None else None)
+        acting = act_in(world, world_scene) if world is not None else None
+        result = spell_loop(word, frame, OcrReader(model_at(ocr, "--ocr")), Planner(model_at(planner, "--planner")),
+                            predictor_imagine(predictor), k, sample_seed, acting)
     finally:
         if world is not None:
             world.close()

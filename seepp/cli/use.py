@@ -18,6 +18,7 @@ from seepp.cli.app import (
     at_least,
     example,
     found,
+    model_at,
     note_small_models,
     print_table,
     task_of,
@@ -73,14 +74,14 @@ def plan(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or "s
         row = video_row(scene, found(manifests, "--manifests"), ["objects"])
         objects, where = video_objects(row), f"the scene of {scene}"
     elif image:
-        objects, where = list(_read_frame(image, found(ocr, "--ocr")).inventory), f"the scene in {image} (as the OCR reads it)"
+        objects, where = list(_read_frame(image, ocr, "--ocr").inventory), f"the scene in {image} (as the OCR reads it)"
     elif seed is not None:
         objects = [p.obj for p in scene_for_seed(word, seed).placements]
         where = f"the scene sampled from seed {seed}"
     if objects is not None and (missing := missing_letters(word, objects)):
         raise SeeppError(f"{where} lacks {', '.join(missing)}: {word} cannot be spelled there")
     note_small_models()
-    planner = Planner(model)
+    planner = Planner(model_at(model, "--model"))
     if planner.scene_aware and objects is None:
         raise SeeppError("this planner is scene-aware: give it the scene, --scene VIDEO_ID (a dataset video's), "
                          "--image FRAME.png (the objects the OCR reads there) or --seed N (a fresh scene for the word)")
@@ -129,7 +130,7 @@ def imagine(task: str = typer.Argument(..., help='e.g. "Spell the word MATE" (or
     from seepp.video.imagine import imagine as imagine_frames
 
     note_small_models()
-    predictor = VideoPredictor(found(model, "--model"))
+    predictor = VideoPredictor(model_at(model, "--model"))
     first, truth, objects = _start_of(word, scene, seed, manifests, predictor.mode)
     plan = _plan_for(predictor, word, objects, planner)
     imagined = imagine_frames(predictor, first, task, plan, samples, sample_seed)
@@ -165,7 +166,7 @@ def _plan_for(predictor, word: str, objects: list, planner: Path):
         return None
     if missing := missing_letters(word, objects):
         raise SeeppError(f"the scene lacks {', '.join(missing)}: {word} cannot be spelled there")
-    (plan,) = Planner(found(planner, "--planner")).plan(word, objects)
+    (plan,) = Planner(model_at(planner, "--planner")).plan(word, objects)
     if plan is None:
         raise SeeppError("the planner's output does not parse as a plan")
     typer.echo("\n".join(action.text for action in plan))
@@ -198,10 +199,13 @@ def _require_file(path: Path | None, what: str) -> None:
         raise SeeppError(f"{what} {path}: no such file")
 
 
-def _read_frame(image: Path, model: Path):
+def _read_frame(image: Path, model: Path, option: str):
+    """The OCR's reading of an image file: the file checked first (that it is an image), then the model folder,
+    then torch loads."""
     from seepp.data.frames import read_image_file
 
-    frame = read_image_file(image)  # a file that is no image is said before torch loads
+    frame = read_image_file(image)
+    model_at(model, option)
     from seepp.ocr.model import OcrReader
 
     return OcrReader(model).read(frame[None])[0]
@@ -219,7 +223,7 @@ def read(image: Path = typer.Argument(..., help="a frame: PNG (or any image PIL 
 
     _require_file(image, "the image")
     note_small_models()
-    reading = _read_frame(image, found(model, "--model"))
+    reading = _read_frame(image, model, "--model")
     if as_json:
         typer.echo(json.dumps({"image": str(image), **reading.to_json()}, indent=2))
         return
@@ -250,7 +254,7 @@ def embed(text: str = typer.Argument(..., help='e.g. "the purple F"'),
     from seepp.text.encoders import load_encoder, read_spec, training_concepts
     from seepp.text.glyph_clip import scene_objects_texts
 
-    spec, concepts = read_spec(found(encoder_dir, "--encoder")), None
+    spec, concepts = read_spec(model_at(encoder_dir, "--encoder")), None
     if spec["name"] == "onehot":
         from seepp.data.manifest import read_videos
         from seepp.data.splits import train_test
