@@ -290,11 +290,14 @@ def test_killing_seepp_repro_stops_its_stage_and_the_next_run_recovers(workspace
     bigger = set_key(set_key(ci, "data.n_videos", videos), "data.n_words", videos - 6)
     (root / "params.yaml").write_text(yaml.safe_dump(bigger, sort_keys=False))
     try:
+        shards = "data/.raw.*.partial/*.parquet"
+        kept = set(root.glob(shards))  # an earlier killed render's shards, kept for its resume
         process = subprocess.Popen([sys.executable, "-m", "seepp.cli", "repro", "render"], cwd=root,
                                    env={**os.environ, "PYTHONPATH": str(root)}, stdout=subprocess.DEVNULL,
                                    stderr=subprocess.DEVNULL)
         deadline = time.time() + 120
-        while not list(root.glob("data/.raw.*.partial/*.parquet")) and time.time() < deadline:
+        # killed mid-render: the stage running and a shard of this render written
+        while not (_stage_processes(root) and set(root.glob(shards)) - kept) and time.time() < deadline:
             time.sleep(0.2)
         assert _stage_processes(root), "the render never started"
         process.send_signal(how)
