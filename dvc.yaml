@@ -118,7 +118,6 @@ stages:
       - metrics/data.about.json:  # the words beside the numbers (seepp.core.files.write_metrics)
           cache: false
       - data/manifests
-    metrics:
       - metrics/data.json:
           cache: false
   planner_train:
@@ -160,7 +159,6 @@ stages:
       - metrics/planner_train.about.json:
           cache: false
       - models/planner
-    metrics:
       - metrics/planner_train.json:
           cache: false
   planner_eval:
@@ -210,7 +208,6 @@ stages:
     outs:
       - metrics/planner.about.json:
           cache: false
-    metrics:
       - metrics/planner.json:
           cache: false
   ocr:
@@ -263,7 +260,6 @@ stages:
       - models/ocr
       - metrics/ocr_blur.json:
           cache: false
-    metrics:
       - metrics/ocr.json:
           cache: false
   judge:  # the independent judge (stages/judge.py)
@@ -310,7 +306,6 @@ stages:
       - metrics/judge.about.json:
           cache: false
       - models/judge
-    metrics:
       - metrics/judge.json:
           cache: false
   text_encoder:
@@ -354,7 +349,6 @@ stages:
       - metrics/text_encoder.about.json:
           cache: false
       - models/text_encoder
-    metrics:
       - metrics/text_encoder.json:
           cache: false
 
@@ -422,7 +416,6 @@ stages:
       - models/video
       - metrics/train_loss.json:
           cache: false
-    metrics:
       - metrics/train.json:
           cache: false
 
@@ -508,7 +501,6 @@ stages:
           cache: false
       - reports/showcase:
           cache: false
-    metrics:
       - metrics/video.json:
           cache: false
 
@@ -588,7 +580,6 @@ stages:
     outs:
       - metrics/spell.about.json:
           cache: false
-    metrics:
       - metrics/spell.json:
           cache: false
 
@@ -601,6 +592,7 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
@@ -617,6 +609,7 @@ stages:
       - seepp/report/__init__.py
       - seepp/report/figures.py
       - seepp/report/gallery.py
+      - seepp/report/headline.py
       - seepp/report/loop_table.py
       - seepp/report/paired_table.py
       - seepp/report/report.py
@@ -637,6 +630,9 @@ stages:
       - reports/fig4_seen_unseen.png:
           cache: false
       - reports/gallery.html:
+          cache: false
+    metrics:  # the only metrics file: the headline, a run a line in `dvc metrics show` and `dvc exp show`
+      - metrics/headline.json:
           cache: false
 
 plots:  # `dvc plots show` (offline: .dvc/config's html_template holds vega); templates in .dvc/plots/

@@ -1,5 +1,5 @@
 """DVC stage `report`: metrics/tables.md (the paper's tables, every evaluated run beside the paper's rows),
-the paper's Figs. 3, 4 and 5 and reports/gallery.html.
+the paper's Figs. 3, 4 and 5, reports/gallery.html, and the workspace run's metrics/headline.json.
 
 Always re-run: DVC experiments made since (`dvc exp run -S model=csm`) add rows without
 changing any dependency.
@@ -9,11 +9,13 @@ from pathlib import Path
 
 from seepp.core.errors import run_stage
 from seepp.core.paths import FIGURES_DIR, TABLES
+from seepp.report.headline import HEADLINE_METRICS, write_headline
 from seepp.report.report import write_report
 
 
 def main():
     runs = write_report(Path.cwd(), TABLES, FIGURES_DIR)
+    write_headline(Path.cwd(), HEADLINE_METRICS)
     print(f"report: {TABLES} and the figures in {FIGURES_DIR}/ from {len(runs)} evaluated run(s)")
 
 

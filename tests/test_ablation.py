@@ -88,9 +88,12 @@ def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text(value if isinstance(value, str) else json.dumps(value))
 
+    # the detailed metric files: outputs beside their sidecars (the headline, dvc's only `metrics`, is not read)
     write("dvc.yaml", "stages:\n  planner:\n    cmd: x\n    deps: [stages/x.py]\n    params: [seed]\n"
-                      "    metrics:\n      - metrics/planner.json:\n          cache: false\n"
-                      "  evaluate:\n    cmd: y\n    metrics:\n      - metrics/video.json\n")
+                      "    outs:\n      - metrics/planner.json:\n          cache: false\n"
+                      "      - metrics/planner.about.json:\n          cache: false\n"
+                      "  evaluate:\n    cmd: y\n    outs: [metrics/video.json, metrics/video.about.json, metrics/other.json]\n"
+                      "    metrics: [metrics/headline.json]\n")
     write("stages/x.py", "print('x')\n")
     write("params.yaml", "seed: 0\n")
     md5 = hashlib.md5(b"print('x')\n").hexdigest()

@@ -402,20 +402,55 @@ def test_metric_files_hold_numbers_and_their_sidecars_the_words(tmp_path):
 
 
 def test_the_committed_metric_files_hold_numbers_only():
-    """What `dvc metrics show` reads: no prose, hash or name among the numbers; each has its sidecar."""
+    """What DVC reads as numbers: the headline, the only file `dvc metrics show` reads, and every detailed
+    file (an output with its sidecar): no prose, hash or name among the numbers."""
     import yaml
 
     from seepp.core.files import about_path
     from seepp.core.numbers import flatten
+    from seepp.experiments.gate import metric_files
 
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
     declared = [next(iter(entry)) for stage in stages.values() for entry in stage.get("metrics", [])]
-    assert len(declared) >= 7
-    for name in declared:
+    assert declared == ["metrics/headline.json"]
+    assert len(metric_files(REPO)) >= 9
+    for name in metric_files(REPO) + declared:
         leaves = flatten(json.loads((REPO / name).read_text()), into_lists=True)
         words = {key: value for key, value in leaves.items() if isinstance(value, str)}
         assert not words, f"{name} holds words: {words}"
-        assert (REPO / about_path(name)).is_file()
+        assert (REPO / about_path(name)).is_file() != (name in declared)  # the headline: numbers only
+
+
+def test_the_headline_is_each_number_where_its_stage_wrote_it_and_dvc_prints_it_in_a_line(tmp_path):
+    """metrics/headline.json from the detailed files (the largest K's imagination check; null where a stage
+    wrote nothing), and the committed one as `dvc metrics show` prints it: one row, within 120 columns."""
+    import shutil
+
+    from seepp.report.headline import HEADLINE, headline
+
+    (tmp_path / "metrics").mkdir()
+    for name in ("video.json", "planner.json"):
+        shutil.copy(REPO / "metrics" / name, tmp_path / "metrics" / name)
+    (tmp_path / "metrics" / "spell.json").write_text(json.dumps({"success": {
+        "free_plan": {"success": 90.0}, "imagined_k4": {"success": 91.0}, "imagined_k16": {"success": 93.5},
+        "symbolic_k16": {"success": 99.0}}}))
+    video = json.loads((REPO / "metrics" / "video.json").read_text())
+    read = headline(tmp_path)
+    assert read == {"board_judge": video["ocr_vs_plan"]["final_board"]["by_judge"]["both"],
+                    "board_ceiling": video["readers"]["ground_truth_final"]["by_judge"]["both"],
+                    "loop_imagined": 93.5, "loop_free": 90.0,
+                    "planner_task": json.loads((REPO / "metrics" / "planner.json").read_text())["free"]["test_words"][
+                        "task_success"],
+                    "ssim": video["image_vs_truth"]["mean_over_samples"]["ssim"],
+                    "ssim_copy": video["copy_initial"]["image_vs_truth"]["mean_over_samples"]["ssim"]}
+    (tmp_path / "metrics" / "spell.json").unlink()
+    assert headline(tmp_path)["loop_free"] is None and headline(tmp_path)["loop_imagined"] is None
+
+    shown = subprocess.run(["dvc", "metrics", "show"], cwd=REPO, capture_output=True, text=True, check=True).stdout
+    lines = shown.strip().splitlines()
+    assert len(lines) == 2 and lines[1].startswith("metrics/headline.json")
+    assert set(lines[0].split()) == {"Path", *HEADLINE} and max(map(len, lines)) <= 120
+    assert json.loads((REPO / "metrics" / "headline.json").read_text()) == headline(REPO)  # as the report wrote it
 
 
 def test_model_against_model_is_a_paired_bootstrap_over_the_videos_both_scored():

@@ -24,7 +24,8 @@ from seepp.report.runs import experiment_refs, git
 # metrics, and its showcase (a folder: every file in it)
 RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.about.json", "metrics/video_keyframes.json",
              "metrics/train.json", "metrics/train.about.json", "metrics/planner.json", "metrics/planner.about.json",
-             "metrics/spell.json", "metrics/spell.about.json", "metrics/video_per_video.json", "reports/showcase")
+             "metrics/spell.json", "metrics/spell.about.json", "metrics/video_per_video.json", "metrics/headline.json",
+             "reports/showcase")
 
 
 def run_name(model: str, split: str, mode: str) -> str:

@@ -39,11 +39,15 @@ CODE_DEPS = ("seepp/", "stages/")  # the lock's dependencies that live in git (d
 
 
 def metric_files(root: Path, revision: str | None = None) -> list[str]:
-    """The metric files dvc.yaml's stages declare, in stage order."""
+    """The detailed metric files, in stage order: each a stage's output written by write_metrics (its
+    sidecar, about_path, an output beside it). `dvc metrics show` reads only the headline, made from them."""
     text = (root / "dvc.yaml").read_text() if revision is None else git(root, "show", f"{revision}:dvc.yaml").stdout
-    stages = yaml.safe_load(text)["stages"]
-    return [next(iter(entry)) if isinstance(entry, dict) else entry
-            for stage in stages.values() for entry in stage.get("metrics", [])]
+    files = []
+    for stage in yaml.safe_load(text)["stages"].values():
+        written = [next(iter(entry)) if isinstance(entry, dict) else entry
+                   for entry in stage.get("outs", []) + stage.get("metrics", [])]
+        files += [name for name in written if about_path(name).as_posix() in written]
+    return files
 
 
 def values(tree) -> dict[str, float | str]:
