@@ -16,25 +16,22 @@ from pathlib import Path
 import yaml
 
 from seepp.core.errors import SeeppError
+from seepp.experiments.deps import output_paths, pipeline_stages
 
 REMOTE = "bundled"
 REMOTE_DIR = Path("remote")
 
 
-def _outs(stage: dict) -> list[str]:
-    return [str(next(iter(out)) if isinstance(out, dict) else out) for out in stage.get("outs", [])]
-
-
 def model_stages(root: Path) -> list[str]:
     """The stages of dvc.yaml with an output under models/, in pipeline order."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"] or {}
-    return [name for name, stage in stages.items() if any(out.startswith("models/") for out in _outs(stage))]
+    return [name for name, stage in pipeline_stages(root).items()
+            if any(out.startswith("models/") for out in output_paths(stage))]
 
 
 def producing_stage(root: Path, path: Path) -> str | None:
     """The stage of dvc.yaml whose output `path` is (None: no stage writes it)."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"] or {}
-    return next((name for name, stage in stages.items() if path.as_posix() in _outs(stage)), None)
+    return next((name for name, stage in pipeline_stages(root).items() if path.as_posix() in output_paths(stage)),
+                None)
 
 
 def _dvc(root: Path, *args: str) -> subprocess.CompletedProcess:

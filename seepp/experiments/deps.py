@@ -58,6 +58,17 @@ def closure(root: Path, script: Path) -> set[Path]:
     return seen
 
 
+def pipeline_stages(root: Path) -> dict[str, dict]:
+    """dvc.yaml's stages by name, in pipeline order."""
+    return yaml.safe_load((root / "dvc.yaml").read_text())["stages"] or {}
+
+
+def output_paths(stage: dict, kinds: tuple[str, ...] = ("outs",)) -> list[str]:
+    """A dvc.yaml stage's paths under `kinds` (outs, metrics), each entry bare or with its options."""
+    return [str(next(iter(entry)) if isinstance(entry, dict) else entry)
+            for kind in kinds for entry in stage.get(kind, [])]
+
+
 def stage_script(stage: dict) -> str:
     return stage["cmd"].removeprefix("python -m ").replace(".", "/") + ".py"
 
@@ -71,7 +82,7 @@ def code_deps(root: Path, stage: dict) -> list[str]:
 
 def mismatches(root: Path) -> dict[str, tuple[list[str], list[str]]]:
     """stage -> (code it imports that dvc.yaml leaves out, code dvc.yaml names that it does not import)."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    stages = pipeline_stages(root)
     wrong = {}
     for name, stage in stages.items():
         named = [d for d in stage.get("deps", []) if d.startswith(CODE_ROOTS)]
@@ -84,7 +95,7 @@ def mismatches(root: Path) -> dict[str, tuple[list[str], list[str]]]:
 def write_deps(root: Path) -> list[str]:
     """Rewrite each stage's code deps in dvc.yaml from its imports (other deps and comments kept);
     returns the stages changed."""
-    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    stages = pipeline_stages(root)
     lines, out, stage, in_deps, changed = (root / "dvc.yaml").read_text().splitlines(), [], None, False, []
     for line in lines:
         if m := re.fullmatch(r"  (\w+):(?:\s+#.*)?", line):

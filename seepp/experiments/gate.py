@@ -30,6 +30,7 @@ import yaml
 from seepp.core.errors import SeeppError
 from seepp.core.files import about_path, merge_metrics
 from seepp.core.numbers import flatten
+from seepp.experiments.deps import output_paths
 from seepp.report.runs import git
 
 BASELINE = Path(".ci/baseline.json")
@@ -44,8 +45,7 @@ def metric_files(root: Path, revision: str | None = None) -> list[str]:
     text = (root / "dvc.yaml").read_text() if revision is None else git(root, "show", f"{revision}:dvc.yaml").stdout
     files = []
     for stage in yaml.safe_load(text)["stages"].values():
-        written = [next(iter(entry)) if isinstance(entry, dict) else entry
-                   for entry in stage.get("outs", []) + stage.get("metrics", [])]
+        written = output_paths(stage, ("outs", "metrics"))
         files += [name for name in written if about_path(name).as_posix() in written]
     return files
 

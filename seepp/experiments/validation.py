@@ -100,6 +100,7 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
     `evaluate` imagines a test video, along the headline's plan: letter & color of the final board by the
     judge and by the OCR, and the judge's ceiling on the true final board. Image metrics and the other feeds
     are left to `evaluate` (they would take ten times as long)."""
+    from seepp.core.numbers import percent
     from seepp.core.progress import progress_bar
     from seepp.core.workers import map_forked
     from seepp.data.sides import side_videos, validation_side
@@ -124,7 +125,7 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
 
     def percent(name: str) -> dict:
         hits, slots = (sum(counts[name][key] for counts in per_video) for key in ("both", "slots"))
-        return {"both": round(100 * hits / slots, 2) if slots else None, "slots": slots}
+        return {"both": percent(hits, slots), "slots": slots}
 
     missed = [video["video_id"] for video, counts in zip(chosen, per_video)
               if counts["judge"]["both"] < counts["judge"]["slots"]]
