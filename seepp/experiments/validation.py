@@ -123,14 +123,14 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
                                                        data.frames[i].permute(0, 2, 3, 1).numpy(), samples,
                                                        params.seed + i), len(chosen), workers, advance)
 
-    def percent(name: str) -> dict:
+    def share(name: str) -> dict:
         hits, slots = (sum(counts[name][key] for counts in per_video) for key in ("both", "slots"))
         return {"both": percent(hits, slots), "slots": slots}
 
     missed = [video["video_id"] for video, counts in zip(chosen, per_video)
               if counts["judge"]["both"] < counts["judge"]["slots"]]
     return {"model": predictor.kind, "side": side, "videos": len(chosen), "samples": samples, "set": sets,
-            "judge_final_board": percent("judge"), "ocr_final_board": percent("ocr"),
-            "judge_ceiling": percent("ceiling"), "judge_missed": missed,
+            "judge_final_board": share("judge"), "ocr_final_board": share("ocr"),
+            "judge_ceiling": share("ceiling"), "judge_missed": missed,
             "judge_hits_per_video": {video["video_id"]: counts["judge"]["both"]  # for paired tests between runs
                                      for video, counts in zip(chosen, per_video)}}
