@@ -40,3 +40,23 @@ def test_a_forked_map_stopped_by_sigterm_kills_its_workers_and_runs_no_queued_it
     assert process.wait(timeout=15) == 128 + signal.SIGTERM
     assert not outlived(workers), "a worker outlived the map"
     assert len(list(tmp_path.iterdir())) <= 4  # the items under way when the signal came, none queued after
+
+
+def test_a_sigterm_while_the_map_waits_is_raised_in_seepps_code_never_inside_the_pools_locks(tmp_path):
+    """The hang in docs/faults.md: a SystemExit raised inside concurrent.futures' lock code left a lock held, and
+    the stage never exited. Here a worker sends its parent SIGTERM while the parent waits on the pool: the
+    handler must run in seepp/core/workers.py (held, then delivered), not in threading's or the pool's code."""
+    script = ("import os, signal, sys, time\n"
+              "from seepp.core.workers import map_forked\n"
+              "parent = os.getpid()\n"
+              "def stop(signum, frame):\n"
+              "    if os.getpid() == parent:  # a worker forked with this handler may get one too\n"
+              "        with open(sys.argv[1], 'w') as out:\n            out.write(frame.f_code.co_filename)\n"
+              "    raise SystemExit(143)\n"
+              "signal.signal(signal.SIGTERM, stop)\n"
+              "def task(i):\n    time.sleep(0.5)\n    if i == 0: os.kill(os.getppid(), signal.SIGTERM)\n    time.sleep(2)\n"
+              "map_forked(task, 6, workers=2)\n")
+    where = tmp_path / "where"
+    process = subprocess.run([sys.executable, "-c", script, str(where)], timeout=60)
+    assert process.returncode == 143
+    assert where.read_text().endswith(os.path.join("seepp", "core", "workers.py"))

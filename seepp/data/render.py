@@ -28,7 +28,7 @@ from seepp.core.grammar import task_text
 from seepp.core.params import DataParams, RenderParams
 from seepp.core.policy import plan_actions, sample_order
 from seepp.core.progress import progress_bar
-from seepp.core.workers import default_workers, die_with_parent, worker_pool
+from seepp.core.workers import default_workers, die_with_parent, pool_map, worker_pool
 from seepp.data import schemas
 from seepp.data.words import load_words
 from seepp.sim.episode import Episode, EpisodeFailed, run_episode
@@ -171,9 +171,9 @@ def render_shard(shard: int, jobs: list[VideoJob], data: DataParams, render: Ren
 
 def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: RenderParams, out_dir: Path,
                    workers: int, show_progress: bool) -> list[dict]:
-    results = []
     with progress_bar(f"render ({workers} workers)", total=sum(map(len, shards)), enabled=show_progress) as advance:
         if workers == 1:
+            results = []
             for k, shard_jobs in enumerate(shards):
                 results.append(render_shard(k, shard_jobs, data, render, out_dir))
                 advance(len(shard_jobs))
@@ -181,11 +181,8 @@ def _render_shards(shards: list[list[VideoJob]], data: DataParams, render: Rende
         # spawn, not fork: each worker gets a clean pybullet, never a copy of ours
         context = multiprocessing.get_context("spawn")
         with worker_pool(workers, context, die_with_parent) as pool:
-            futures = [pool.submit(render_shard, k, s, data, render, out_dir) for k, s in enumerate(shards)]
-            for future, shard_jobs in zip(futures, shards):
-                results.append(future.result())
-                advance(len(shard_jobs))
-    return results
+            return pool_map(pool, render_shard, [(k, s, data, render, out_dir) for k, s in enumerate(shards)],
+                            lambda k: advance(len(shards[k])))
 
 
 def _check_shards(folder: Path, index: dict) -> None:
