@@ -41,15 +41,11 @@ case "${1:-}" in
                 || echo "dev.sh: could not install chromium (apt-get, as root); the browser test will fail" >&2
         fi
         pytest -q "$@"
-        # The ci pipeline runs in a scratch copy of the working tree (tracked and untracked files, no data,
-        # no cache), so the committed results, dvc.lock and params.yaml stay as they are.
+        # The ci pipeline runs in a scratch workspace (a copy of the working tree, no data, no cache), so
+        # the committed results, dvc.lock and params.yaml stay as they are.
         scratch="$(mktemp -d "${TMPDIR:-/tmp}/seepp-ci.XXXXXX")"
-        git ls-files -z --cached --others --exclude-standard | while IFS= read -r -d '' f; do
-            [ -e "$f" ] && printf '%s\0' "$f"
-        done | tar --null -T - -cf - | tar -xf - -C "$scratch"
-        (cd "$scratch" && git init -q && git add -A \
-            && git -c user.name=seepp -c user.email=seepp@localhost commit -qm "./dev.sh test: scratch copy" \
-            && seepp repro --profile ci) || { echo "dev.sh: the ci run failed; it is in $scratch" >&2; exit 1; }
+        seepp repro --profile ci --workspace "$scratch" \
+            || { echo "dev.sh: the ci run failed; it is in $scratch" >&2; exit 1; }
         seepp check --run "$scratch" || { echo "dev.sh: the ci run is kept in $scratch" \
             "(\`seepp check --update --run $scratch\` writes the baseline from it)" >&2; exit 1; }
         rm -rf "$scratch" ;;

@@ -173,7 +173,7 @@ def test_help_and_version_like_any_command_line_tool():
 
 
 def test_commands_say_when_the_workspace_models_are_ci_sized(tmp_path, default_params):
-    """params.yaml holding the ci profile (as `seepp repro --profile ci` leaves it) gets a note; the defaults don't."""
+    """params.yaml holding the ci profile (as the ci profile's workspace has it) gets a note; the defaults don't."""
     import yaml
 
     from seepp.experiments.profiles import applied, overrides, profile_of

@@ -16,6 +16,7 @@ import yaml
 
 from seepp.core.params import params_yaml
 from seepp.experiments import profiles
+from seepp.experiments.workspaces import sync_workspace
 from tests.conftest import REPO
 
 pytestmark = pytest.mark.slow  # DVC and the commands in subprocesses, on a workspace trained for a minute
@@ -62,17 +63,11 @@ STAGES = ("params", "render", "sides", "manifest", "planner_train", "planner_eva
 def workspace(tmp_path_factory, default_params):
     """A copy of the working tree on the ci profile, the whole pipeline run with DVC one stage at a time
     (each one's time kept), then DVC's cache deleted: nothing to fall back on."""
-    root = tmp_path_factory.mktemp("workspace")
-    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-                           capture_output=True, check=True).stdout.decode().split("\0")
-    for name in filter(None, files):
-        if (REPO / name).is_file():
-            (root / name).parent.mkdir(parents=True, exist_ok=True)
-            (root / name).write_bytes((REPO / name).read_bytes())
+    root = sync_workspace(REPO, tmp_path_factory.mktemp("workspace"))
     ci = profiles.applied(default_params, profiles.overrides("ci", REPO / "profiles"))
     (root / "params.yaml").write_text(yaml.safe_dump(ci, sort_keys=False))
-    for git in (["init", "-q"], ["add", "-A"], ["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "w"]):
-        subprocess.run(["git", *git], cwd=root, check=True, capture_output=True)
+    subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qam", "ci"], cwd=root, check=True,
+                   capture_output=True)
     seconds = {}
     for stage in STAGES:
         start = time.perf_counter()

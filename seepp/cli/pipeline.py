@@ -29,6 +29,17 @@ def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
     typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
 
 
+def _enter_profile_workspace(profile: str, workspace: Path | None) -> None:
+    """Bring the profile's workspace up to date with this working tree and move into it."""
+    import os
+
+    from seepp.experiments.workspaces import profile_workspace, sync_workspace
+
+    target = sync_workspace(Path.cwd(), workspace if workspace is not None else profile_workspace(profile))
+    typer.echo(f"profile {profile}: runs in {target} (its own copy of this working tree)", err=True)
+    os.chdir(target)
+
+
 @app.command(short_help="Every model on every split, as DVC experiments.",
              epilog=example("seepp ablate --models csm,ecsm --splits random"))
 def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
@@ -38,13 +49,16 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
            jobs: int = typer.Option(1, help="experiments run at once"),
            run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
-    reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`."""
+    reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`.
+    With --profile, all of it happens in the profile's workspace (as `seepp repro --profile`)."""
     from seepp.core.paths import FIGURES_DIR, TABLES
     from seepp.experiments import profiles
     from seepp.experiments.ablation import combinations, run_name, run_queue, save_runs
     from seepp.report.report import write_report
 
     profile_arguments = profiles.set_arguments(profile) if profile is not None else []  # a bad name: refused first
+    if profile is not None:
+        _enter_profile_workspace(profile, None)
     params = load_params(PARAMS_FILE)
     own = run_name(params.model, params.split, params.video.mode)
     runs = combinations(*(value.split(",") for value in (models, splits, modes)))
@@ -245,18 +259,24 @@ def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's c
              short_help="Run the DVC pipeline, a profile's params checked first.",
              epilog=example("seepp repro",
                             "seepp repro planner_train",
-                            "seepp repro --profile ci   (`git checkout params.yaml`: default again)"))
-def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)")):
-    """Run the DVC pipeline: `dvc repro`, or `dvc exp run -S ...` with a profile's overrides. The params the
-    run would have (the profile's and any `-S key=value` applied) are checked first, before DVC checks
-    anything out."""
+                            "seepp repro --profile ci   (runs in outputs/profiles/ci/)"))
+def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)"),
+          workspace: Path = typer.Option(None, help="with --profile: where it runs (default: outputs/profiles/NAME)")):
+    """Run the DVC pipeline: `dvc repro` here, or, with a profile, `dvc exp run -S ...` with its overrides in
+    a workspace of its own (a copy of this working tree, brought up to date first), so the default run's
+    results here are never written over. The params the run would have (the profile's and any `-S
+    key=value` applied) are checked first, before DVC checks anything out."""
     from seepp.core.params import check_params, read_params_file
     from seepp.experiments import profiles
     from seepp.experiments.ablation import dvc_environment
     from seepp.experiments.running import run_stopping_together
 
+    if workspace is not None and profile is None:
+        raise SeeppError("--workspace is where a profile runs: give --profile too (`dvc repro` runs here)")
     arguments = (profiles.set_arguments(profile) if profile is not None else []) + ctx.args
     check_params(profiles.with_set_arguments(read_params_file(PARAMS_FILE), arguments))
+    if profile is not None:
+        _enter_profile_workspace(profile, workspace)
     command = ["dvc", "exp", "run", *arguments] if profile is not None else ["dvc", "repro", *ctx.args]
     typer.echo("$ " + " ".join(command), err=True)
     code = run_stopping_together(command, dvc_environment(), lambda line: typer.echo(line, err=True))

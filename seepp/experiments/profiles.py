@@ -1,7 +1,8 @@
 """Profiles: named sets of param overrides (profiles/NAME.yaml), applied by DVC itself.
 
-`seepp repro --profile ci` becomes `dvc exp run -S data.n_videos=24 -S ...`, so the
-profile's values land in params.yaml, dvc.lock and the experiment, like any other.
+`seepp repro --profile ci` becomes `dvc exp run -S data.n_videos=24 -S ...` in the profile's own
+workspace (seepp.experiments.workspaces), so the profile's values land in that workspace's
+params.yaml, dvc.lock and experiment, like any other, and never in the clone's.
 """
 
 from __future__ import annotations
