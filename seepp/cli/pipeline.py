@@ -29,6 +29,22 @@ def report(out: Path = typer.Option(TABLES, help="markdown file to write"),
     typer.echo(f"{out}: {len(runs)} evaluated run(s)" + ("" if runs else " (run `dvc repro evaluate` first)"))
 
 
+def _dry_run(params: dict, arguments: list[str]) -> None:
+    """What `dvc repro` (or `dvc exp run` with these -S values) would run here, a row a stage."""
+    from seepp.experiments.dryrun import dvc_status, would_run
+    from seepp.experiments.deps import pipeline_stages
+
+    settings = {i + 1 for i, word in enumerate(arguments) if word in ("-S", "--set-param")}
+    targets = [word for i, word in enumerate(arguments) if i not in settings and not word.startswith("-")]
+    runs = would_run(Path.cwd(), params, dvc_status(Path.cwd()), targets)
+    if not runs:
+        typer.echo("nothing would run: every stage is up to date")
+        return
+    print_table(f"would run {len(runs)} of {len(pipeline_stages(Path.cwd()))} stages (nothing was run):",
+                ["stage", "why"], [[run.name, "; ".join(run.reasons + [f"after {', '.join(run.after)}"] * bool(run.after))]
+                                   for run in runs])
+
+
 def _enter_profile_workspace(profile: str, workspace: Path | None) -> None:
     """Bring the profile's workspace up to date with this working tree and move into it."""
     import os
@@ -259,9 +275,11 @@ def deps(write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's c
              short_help="Run the DVC pipeline, a profile's params checked first.",
              epilog=example("seepp repro",
                             "seepp repro planner_train",
-                            "seepp repro --profile ci   (runs in outputs/profiles/ci/)"))
+                            "seepp repro --profile ci   (runs in outputs/profiles/ci/)",
+                            "seepp repro --dry -S model=csm   (what that experiment would run)"))
 def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile in profiles/ (e.g. ci, paper)"),
-          workspace: Path = typer.Option(None, help="with --profile: where it runs (default: outputs/profiles/NAME)")):
+          workspace: Path = typer.Option(None, help="with --profile: where it runs (default: outputs/profiles/NAME)"),
+          dry: bool = typer.Option(False, "--dry", help="say which stages would run and why, run none (-S allowed)")):
     """Run the DVC pipeline: `dvc repro` here, or, with a profile, `dvc exp run -S ...` with its overrides in
     a workspace of its own (a copy of this working tree, brought up to date first), so the default run's
     results here are never written over. The params the run would have (the profile's and any `-S
@@ -269,14 +287,17 @@ def repro(ctx: typer.Context, profile: str = typer.Option(None, help="a profile 
     from seepp.core.params import check_params, read_params_file
     from seepp.experiments import profiles
     from seepp.experiments.ablation import dvc_environment
+    from seepp.experiments.profiles import with_set_arguments
     from seepp.experiments.running import run_stopping_together
 
     if workspace is not None and profile is None:
         raise SeeppError("--workspace is where a profile runs: give --profile too (`dvc repro` runs here)")
     arguments = (profiles.set_arguments(profile) if profile is not None else []) + ctx.args
-    check_params(profiles.with_set_arguments(read_params_file(PARAMS_FILE), arguments))
+    check_params(with_set_arguments(read_params_file(PARAMS_FILE), arguments))
     if profile is not None:
         _enter_profile_workspace(profile, workspace)
+    if dry:
+        return _dry_run(with_set_arguments(read_params_file(PARAMS_FILE), arguments), arguments)
     command = ["dvc", "exp", "run", *arguments] if profile is not None else ["dvc", "repro", *ctx.args]
     typer.echo("$ " + " ".join(command), err=True)
     code = run_stopping_together(command, dvc_environment(), lambda line: typer.echo(line, err=True))
