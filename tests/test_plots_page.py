@@ -86,6 +86,61 @@ def test_dvc_plots_show_renders_offline_with_titled_axes_and_a_color_per_series(
     assert images == [60, 60, 60]  # the three figures, as images, loaded from beside the page
 
 
+@pytest.mark.slow
+def test_dvc_plots_diff_tells_the_revisions_apart_in_the_lines_and_the_legend(tmp_path):
+    """Two revisions of the metrics: `dvc plots diff` draws each with a dash of its own, and the legend shows
+    that dash beside each revision's name (before, both revisions' legend entries were the same black dot)."""
+    from playwright.sync_api import sync_playwright
+
+    root = tmp_path / "repo"
+    root.mkdir()
+    shutil.copy(REPO / "dvc.yaml", root)
+    shutil.copytree(REPO / ".dvc", root / ".dvc", ignore=shutil.ignore_patterns("cache", "tmp", "config.local"))
+    _metrics(root)
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=root, check=True,
+                       capture_output=True)
+
+    git("init", "-q")
+    git("add", "-A")
+    git("commit", "-qm", "one")
+    for name in ("metrics/ocr_blur.json", "metrics/train_loss.json", "metrics/video_keyframes.json"):
+        rows = json.loads((root / name).read_text())
+        (root / name).write_text(json.dumps([{key: value * 0.9 for key, value in row.items()} for row in rows]))
+    git("commit", "-qam", "two")
+    written, diff = (subprocess.run(["dvc", "plots", "diff", "HEAD~1", "HEAD", *args], cwd=root, capture_output=True,
+                                    text=True, timeout=120) for args in (["-o", "out"], ["--json"]))
+    assert written.returncode == 0 and diff.returncode == 0, written.stderr + diff.stderr
+    specs = {name: plots[0]["content"] for name, plots in json.loads(diff.stdout)["data"].items()
+             if plots[0]["type"] == "vega"}
+    assert specs.keys() == {"ocr_blur", "train_loss", "video_keyframes"}
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
+        page = browser.new_page()
+        page.goto((root / "out" / "index.html").as_uri())  # the page's own vega and vega-lite, bundled
+        legends = page.evaluate("""async (specs) => {
+            const found = {};
+            for (const [name, spec] of Object.entries(specs)) {
+                const view = new vega.View(vega.parse(vegaLite.compile(spec).spec), {renderer: 'none'});
+                const svg = new DOMParser().parseFromString(await view.toSVG(), 'image/svg+xml');
+                const legend = Array.from(svg.querySelectorAll('g.role-legend')).find(
+                    g => g.querySelector('.role-legend-title text').textContent === 'revision');
+                found[name] = Array.from(legend.querySelectorAll('.role-legend-symbol path')).map(p => [
+                    p.getAttribute('stroke'), p.getAttribute('stroke-dasharray') || 'solid']);
+                found[name + ' labels'] = Array.from(legend.querySelectorAll('.role-legend-label text')).map(
+                    t => t.textContent);
+            }
+            return found;
+        }""", specs)
+        browser.close()
+    for name in specs:
+        assert sorted(legends[name + " labels"]) == ["HEAD", "HEAD~1"]
+        (stroke_a, dash_a), (stroke_b, dash_b) = legends[name]
+        assert stroke_a == stroke_b not in (None, "transparent", "none") and dash_a != dash_b, legends[name]
+
+
 def test_the_page_holds_the_libraries_the_lock_file_pins(tmp_path):
     """offline.html is written from node_modules by seepp.report.plots_page: its versions are package-lock.json's."""
     import re
