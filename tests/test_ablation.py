@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from seepp.core.errors import SeeppError
-from seepp.experiments.ablation import combinations, run_queue, save_run
+from seepp.experiments.ablation import combinations, restore_runs, run_queue, save_run
 from seepp.report.runs import experiment_refs
 
 from .conftest import REPO
@@ -59,6 +59,43 @@ def test_a_saved_run_is_its_experiments_files_at_its_commit(tmp_path, git):
     with pytest.raises(SeeppError, match="never evaluated"):
         save_run(tmp_path, git("rev-parse", "HEAD"), out)
     assert (out / "metrics" / "video.json").is_file()  # the saved run is kept
+
+
+@pytest.mark.slow
+def test_saved_runs_come_back_as_dvc_experiments_of_head_with_their_own_results_only(tmp_path, git):
+    """A fresh clone has reports/runs/ but no experiment refs: restored, `dvc exp show` lists each saved run with
+    its params and headline (computed from its files), and nothing of HEAD's results passes for the run's."""
+    (tmp_path / "dvc.yaml").write_text("stages:\n  evaluate:\n    cmd: 'true'\n    outs:\n"
+                                       "      - metrics/train_loss.json:\n          cache: false\n"
+                                       "    metrics:\n      - metrics/headline.json:\n          cache: false\n")
+    files = {"params.yaml": "model: ecsm_copy\n", "metrics/headline.json": '{"ssim": 0.95}',
+             "metrics/train_loss.json": "[]",  # HEAD's curve: not the saved run's
+             "reports/runs/csm-random/params.yaml": "model: csm\n",
+             "reports/runs/csm-random/metrics/video.json": json.dumps(
+                 {"model": "csm", "image_vs_truth": {"mean_over_samples": {"ssim": 0.83}}}),
+             "reports/runs/csm-random/saved_from.json": '{"commit": "0b695bf", "baseline_commit": "45f342e"}'}
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    subprocess.run(["dvc", "init", "-q"], cwd=tmp_path, check=True)
+    git("add", "-A")
+    git("commit", "-qm", "head")
+    head = git("rev-parse", "HEAD")
+
+    assert restore_runs(tmp_path, print) == ["csm-random"]
+    ref = f"refs/exps/{head[:2]}/{head[2:]}/csm-random"
+    assert git("rev-parse", f"{ref}^") == head and git("status", "--porcelain") == ""  # the clone as it was
+    shown = set(git("ls-tree", "-r", "--name-only", ref).split("\n"))
+    assert {"params.yaml", "metrics/video.json", "metrics/headline.json"} <= shown
+    assert "metrics/train_loss.json" not in shown and "saved_from.json" not in shown
+    assert "0b695bf" in git("log", "-1", "--format=%B", ref)
+    listed = json.loads(subprocess.run(["dvc", "exp", "show", "--json"], cwd=tmp_path, capture_output=True,
+                                       text=True, check=True).stdout)
+    (baseline,) = [row for row in listed if row["rev"] == head]
+    data = {exp["name"]: exp["revs"][0]["data"] for exp in baseline["experiments"]}["csm-random"]
+    assert data["params"]["params.yaml"]["data"]["model"] == "csm"
+    assert data["metrics"]["metrics/headline.json"]["data"]["ssim"] == 0.83
+    assert restore_runs(tmp_path, print) == []  # already an experiment of HEAD
 
 
 def test_queueing_refuses_untracked_files_the_experiments_would_run_without(tmp_path, git):

@@ -37,9 +37,11 @@ def _cell(value, form: str = "", paired=None) -> str:
 
 
 @app.command(short_help="Every evaluated run's headline numbers, a row each.",
-             epilog=example("seepp exps --all"))
+             epilog=example("seepp exps --all", "seepp exps --restore   (then: dvc exp show)"))
 def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
-         every: bool = typer.Option(False, "--all", help="also runs at other params than the workspace's")):
+         every: bool = typer.Option(False, "--all", help="also runs at other params than the workspace's"),
+         restore: bool = typer.Option(False, "--restore", help="make each run saved in reports/runs/ a DVC "
+                                                               "experiment of HEAD again, then list")):
     """Every evaluated run (the workspace, DVC experiments, saved ablation runs) in one table a terminal
     can show: SSIM beside copying the initial frame, the final board's letter & color read by the
     independent judge and by the OCR (the loop's reader), what it trained on, its held-out error, how
@@ -48,6 +50,11 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
 
     from seepp.report.runs import gather_runs, headline
 
+    if restore:
+        from seepp.experiments.ablation import restore_runs
+
+        restored = restore_runs(Path.cwd(), lambda line: typer.echo(line, err=True))
+        typer.echo(f"{len(restored)} saved run(s) restored as DVC experiments: `dvc exp show` lists them", err=True)
     rows = [headline(run) for run in gather_runs(Path.cwd(), comparable_only=not every)]
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
