@@ -229,7 +229,33 @@ def test_keyframe_figure_draws_each_planned_run(tmp_path, monkeypatch):
     assert drawn[1][1] is None and drawn[0][1] == [65.76, 48.99, 39.03, 32.44]
     assert chance == [16.67, 3.85, 0.64]
     with Image.open(tmp_path / "fig.png") as image:
-        assert image.size == (1000, 340)
+        assert image.size == (1200, 540)
+
+
+def test_keyframe_figure_keeps_its_legend_off_the_panels_and_draws_the_papers_values():
+    """The legend once covered the Color panel and equal curves hid each other: now it sits under the panels,
+    each run is nudged sideways, and the paper's final-keyframe values (its Table II) are stars."""
+    import matplotlib.pyplot as plt
+
+    from seepp.report.figures import keyframe_plot
+
+    unseen = {**copy.deepcopy(JUDGED), "split": "unseen"}
+    figure = keyframe_plot([Run("workspace", JUDGED), Run("exp", unseen, "experiment")])
+    figure.canvas.draw()
+    (legend,) = figure.legends
+    box = legend.get_window_extent()
+    assert not any(box.overlaps(axis.get_window_extent()) for axis in figure.axes)
+    labels = [text.get_text() for text in legend.get_texts()]
+    assert labels[:2] == ["See-PP copy (ECSM + copy head), random", "See-PP copy (ECSM + copy head), unseen"]
+    assert labels[2:] == ["the paper's See-PP (ECSM), final keyframe (its Table II, random)",
+                          "the paper's Planning w/ CSM, final keyframe (its Table II, random)", "chance"]
+    color = figure.axes[0]
+    stars = [collection.get_offsets().tolist() for collection in color.collections if collection.get_label()
+             and collection.get_label().startswith("the paper's")]
+    assert stars == [[[4.25, 51.67]], [[4.25, 22.737]]]
+    random_x, unseen_x = (container.lines[0].get_xdata() for container in color.containers)
+    assert all(a < b for a, b in zip(random_x, unseen_x))  # the same keyframes, side by side
+    plt.close(figure)
 
 
 PARAMS = {"seed": 0, "split": "random", "model": "ecsm", "data": {"n_videos": 600}, "video": {"mode": "keyframe"}}
