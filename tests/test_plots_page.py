@@ -185,3 +185,34 @@ def test_the_committed_gallery_loads_every_image_without_an_error():
     assert not errors and not requests, (errors, requests)
     assert images and all(width > 0 for _, width in images), [src for src, width in images if not width]
     assert text.count("along the true plan") >= len(images) and "the OCR reads the final board" in text
+
+
+@pytest.mark.slow
+def test_the_gallerys_filters_hide_a_model_or_a_split_and_its_contents_reach_every_task():
+    """Ticked off, a model's (or a split's) cards disappear from view and every other card stays; each entry
+    of the table of contents leads to its task's section, which shows its ground truth once."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
+        page = browser.new_page()
+        page.goto((REPO / "reports" / "gallery.html").as_uri(), wait_until="load")
+        count = "(selector) => Array.from(document.querySelectorAll(selector)).filter(e => e.offsetParent).length"
+        every = page.evaluate(count, "figure.run")
+        csm = page.evaluate(count, 'figure.run[data-model="csm"]')
+        page.uncheck('nav.filters input[name="model"][value="csm"]')
+        without_csm = (page.evaluate(count, "figure.run"), page.evaluate(count, 'figure.run[data-model="csm"]'))
+        page.uncheck('nav.filters input[name="split"][value="unseen"]')
+        random_only = (page.evaluate(count, "figure.run"), page.evaluate(count, 'figure.run[data-split="unseen"]'))
+        page.check('nav.filters input[name="model"][value="csm"]')
+        page.check('nav.filters input[name="split"][value="unseen"]')
+        again = page.evaluate(count, "figure.run")
+        targets = page.evaluate("""() => Array.from(document.querySelectorAll('nav.toc a')).map(a => {
+            const section = document.querySelector(a.getAttribute('href'));
+            return section ? section.querySelectorAll('img.truth').length : -1; })""")
+        browser.close()
+    assert csm > 0 and every > csm
+    assert without_csm == (every - csm, 0)
+    assert random_only[1] == 0 and 0 < random_only[0] < without_csm[0]
+    assert again == every
+    assert targets and targets == [1] * len(targets)

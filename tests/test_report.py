@@ -309,15 +309,19 @@ def test_saved_runs_join_the_report_and_the_gallery_points_at_files_that_exist(t
     tables = (tmp_path / "metrics" / "tables.md").read_text()
     assert "| SVG-LP | random | keyframe | svg_lp-random |" in tables and "ci-run" not in tables
     page = tmp_path / "reports" / "gallery.html"
-    sources = re.findall(r'<img src="([^"]+)"', page.read_text())
-    assert len(sources) == 2 * 3  # two showcase tasks, three runs
-    assert all((page.parent / source).is_file() for source in sources)
+    sources = re.findall(r'<img class="imagined" src="([^"]+)"', page.read_text())
+    truths = re.findall(r'<img class="truth" src="([^"]+)"', page.read_text())
+    assert len(sources) == 2 * 3 and len(truths) == 2  # two showcase tasks, three runs; each task's truth once
+    assert all((page.parent / source).is_file() for source in sources + truths)
     assert "runs/svg_lp-random/reports/showcase/v00002.png" in sources and "showcase/v00001.png" in sources
     # the random-split runs on v00002 and ecsm-unseen on v00001, each in the image's alt text and its caption
     assert page.read_text().count("; trained on this video)") == 3 * 2
-    # each image's three rows are named beside it, top down
-    assert page.read_text().count('<div class="rows"><span>ground truth</span><span>along the true plan</span>'
-                                  "<span>along its planner's plan</span></div><img ") == 2 * 3
+    # each image's rows are named beside it, top down: the truth's above the task's cards, the imagined ones on each
+    assert page.read_text().count('<div class="rows"><span>along the true plan</span>'
+                                  "<span>along its planner's plan</span></div><img class=\"imagined\" ") == 2 * 3
+    assert page.read_text().count('<div class="rows"><span>ground truth</span></div><img class="truth" ') == 2
+    assert page.read_text().count('<figure class="run" data-model="svg_lp" data-split="random">') == 2
+    assert re.findall(r'<li><a href="#(v\d+)">', page.read_text()) == ["v00001", "v00002"]  # the contents
     for figure in ("fig3_qualitative.png", "fig4_seen_unseen.png", "fig5_keyframe_accuracy.png"):
         with Image.open(tmp_path / "reports" / figure) as image:
             assert image.size[0] > 500
@@ -337,7 +341,7 @@ def test_an_experiment_only_in_git_has_its_gallery_images_written_beside_the_pag
              "reports/showcase/v00009.png": png.read_bytes()}
     run = Run("lucid-fern", NOPLAN, "experiment", files.get)
     text = gallery_html([run], tmp_path / "out" / "gallery.html")
-    assert '<img src="gallery/lucid-fern/v00009.png"' in text and "Spell the word &lt;B&gt;" in text
+    assert '<img class="imagined" src="gallery/lucid-fern/v00009.png"' in text and "Spell the word &lt;B&gt;" in text
     assert (tmp_path / "out" / "gallery" / "lucid-fern" / "v00009.png").read_bytes() == png.read_bytes()
 
 
