@@ -163,3 +163,47 @@ def test_a_finished_experiments_runs_get_its_own_commit(tmp_path, monkeypatch):
             client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])}
     assert runs["exp-a"]["mlflow.source.git.commit"] == "a" * 40 and runs["exp-a"]["seepp.baseline_commit"] == "b" * 40
     assert runs["exp-b"]["mlflow.source.git.commit"] == runs["exp-b"]["git_sha"]
+
+
+@pytest.mark.slow
+def test_seepp_ui_serves_mlflow_and_its_address_opens_on_the_runs_in_chromium(tmp_path):
+    """`seepp ui` on a store holding two stages' runs: Chromium, with nothing in its storage (a first visit),
+    opens the printed address on the list of those runs, not on GenAI's overview, and the server answers no
+    request with an error of its own (5xx)."""
+    import socket
+    import threading
+    import urllib.request
+
+    from playwright.sync_api import sync_playwright
+
+    env = {**os.environ, "SEEPP_MLFLOW_URI": f"sqlite:///{tmp_path / 'mlflow.db'}", "DVC_EXP_NAME": "ui-check"}
+    script = ("from seepp.core.tracking import tracked_run\n"
+              "for stage in ('planner', 'train'):\n"
+              "    with tracked_run(stage, {'seed': 0, 'model': 'ecsm_copy', 'split': 'random'}) as run:\n"
+              "        run.log_step(0, loss=0.5)\n")
+    subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True, timeout=120)
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    server = subprocess.Popen([sys.executable, "-m", "seepp.cli", "ui", "--port", str(port)], env=env, cwd=tmp_path,
+                              stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        lines = iter(server.stderr.readline, "")  # MLflow's own log lines come first
+        address = next(line for line in lines if line.startswith("runs: ")).strip().removeprefix("runs: ")
+        threading.Thread(target=lambda: [None for _ in lines], daemon=True).start()  # a full pipe would stall it
+        assert address.startswith(f"http://127.0.0.1:{port}/#/experiments/") and address.endswith("/runs")
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=10)  # the address comes once it answers
+        failed = []
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox"])
+            page = browser.new_page()
+            page.on("response", lambda response: failed.append(response.url) if response.status >= 500 else None)
+            page.goto(address)
+            page.wait_for_selector("text=train-ecsm_copy-random-ui-check", timeout=60_000)
+            text = page.inner_text("body")
+            browser.close()
+        assert "planner-ecsm_copy-random-ui-check" in text and "Send your first trace" not in text
+        assert not failed, failed
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=30)

@@ -75,6 +75,67 @@ def exps(as_json: bool = typer.Option(False, "--json", help="print JSON"),
                      "`spell` stage's imagination-checked plans spelling the word in pybullet (the free plan alone).")
 
 
+def _ui_ready(address: str, exited) -> bool:
+    """Wait until MLflow's UI answers, then send it one GraphQL query (the first imports mlflow.server.auth);
+    False if the server exits first."""
+    import time
+    import urllib.request
+
+    while exited() is None:
+        try:
+            urllib.request.urlopen(f"{address}/health", timeout=2)
+        except OSError:
+            time.sleep(0.3)
+            continue
+        query = urllib.request.Request(f"{address}/graphql", data=b'{"query": "query { __typename }"}',
+                                       headers={"Content-Type": "application/json"})
+        try:
+            urllib.request.urlopen(query, timeout=30)
+        except OSError:  # an MLflow without GraphQL: nothing to warm up
+            pass
+        return True
+    return False
+
+
+@app.command(short_help="MLflow's UI on this project's runs (the address of their list).",
+             epilog=example("seepp ui", "seepp ui --port 5001"))
+def ui(port: int = typer.Option(5000, help="the port on 127.0.0.1 to serve it on")):
+    """Serve MLflow's UI on the project's store (mlflow.db beside dvc.yaml, or $SEEPP_MLFLOW_URI) and print
+    the address of the seepp experiment's runs once it answers: the UI's front page opens on GenAI's
+    overview, which this project has nothing for. Ctrl-C stops it."""
+    import signal
+    import subprocess
+    import sys
+
+    from seepp.core.tracking import EXPERIMENT, tracking_uri
+    from seepp.core.workers import die_with_parent
+
+    at_least(port, 1, "--port", 65535)
+    uri = tracking_uri()
+    if uri.startswith("sqlite:///") and not Path(uri[len("sqlite:///"):]).is_file():
+        raise SeeppError(f"no MLflow store at {uri[len('sqlite:///'):]}: run a stage first (`dvc repro`)")
+    from mlflow.tracking import MlflowClient
+
+    experiment = MlflowClient(uri).get_experiment_by_name(EXPERIMENT)
+    if experiment is None:
+        raise SeeppError(f"the store {uri} has no {EXPERIMENT} experiment: run a stage first (`dvc repro`)")
+    # one worker, warmed up before the address is printed: MLflow 3.18's first requests race on importing
+    # mlflow.server.auth, and its assistant endpoints answer 500 while they do
+    server = subprocess.Popen([sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri, "--host",
+                               "127.0.0.1", "--port", str(port), "--workers", "1"],
+                              preexec_fn=lambda: die_with_parent(signal.SIGTERM))  # killed, this takes it along
+    try:
+        if not _ui_ready(f"http://127.0.0.1:{port}", server.poll):
+            raise SeeppError(f"mlflow ui stopped (exit {server.poll()}); is port {port} taken? (`seepp ui --port N`)")
+        typer.echo(f"runs: http://127.0.0.1:{port}/#/experiments/{experiment.experiment_id}/runs", err=True)
+        server.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.terminate()
+        server.wait()
+
+
 @app.command(short_help="The video model on its split's validation side: choose here.",
              epilog=example("seepp validate --split unseen",
                             "seepp validate --videos 100 --set ANGLE_VIEWS=6 --set FOREIGN_INK=0.3"))
