@@ -51,7 +51,6 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
     reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`.
     With --profile, all of it happens in the profile's workspace (as `seepp repro --profile`)."""
-    from seepp.core.paths import FIGURES_DIR, TABLES
     from seepp.experiments import profiles
     from seepp.experiments.ablation import combinations, run_name, run_queue, save_runs
     from seepp.report.report import write_report

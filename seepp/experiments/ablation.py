@@ -20,7 +20,7 @@ from seepp.core.files import write_json
 from seepp.core.paths import RUNS_DIR
 from seepp.core.registry import MODELS, MODES, SPLITS
 from seepp.core.tracking import tag_experiment_commit
-from seepp.experiments.workspaces import run_results
+from seepp.experiments.workspaces import git_output, run_results
 from seepp.report.headline import HEADLINE_METRICS, headline
 from seepp.report.runs import experiment_refs, git
 
@@ -114,22 +114,14 @@ def save_runs(root: Path, names: list[str], echo) -> list[str]:
     return [name for name in names if name not in finished]
 
 
-def _git_out(root: Path, *args: str, env: dict | None = None, stdin: bytes | None = None) -> str:
-    done = subprocess.run(["git", *args], cwd=root, capture_output=True, input=stdin,
-                          env={**os.environ, **(env or {})})
-    if done.returncode:
-        raise SeeppError(f"git {args[0]}: {done.stderr.decode().strip()}")
-    return done.stdout.decode().strip()
-
-
 def restore_runs(root: Path, echo) -> list[str]:
     """Each run saved under RUNS_DIR made a DVC experiment of HEAD again (refs/exps), so `dvc exp show`, `dvc
     exp diff` and `dvc plots diff` list and compare the grid in any clone: a commit on HEAD whose results
     are the saved ones alone (HEAD's other outputs left out; the headline computed from the saved files
-    where the run predates it), its message naming the experiment commit it was saved from. Names already an experiment of HEAD are left as they are. -> the
-    names restored."""
-    head = _git_out(root, "rev-parse", "HEAD")
-    existing = {ref.rsplit("/", 1)[-1] for ref in _git_out(
+    where the run predates it), its message naming the experiment commit it was saved from. Names already
+    an experiment of HEAD are left as they are. -> the names restored."""
+    head = git_output(root, "rev-parse", "HEAD")
+    existing = {ref.rsplit("/", 1)[-1] for ref in git_output(
         root, "for-each-ref", "--format=%(refname)", f"refs/exps/{head[:2]}/{head[2:]}").split()}
     folders = sorted(p for p in (root / RUNS_DIR).iterdir() if p.is_dir()) if (root / RUNS_DIR).is_dir() else []
     restored = []
@@ -143,21 +135,21 @@ def restore_runs(root: Path, echo) -> list[str]:
             files[HEADLINE_METRICS.as_posix()] = (json.dumps(headline(folder), indent=2) + "\n").encode()
         with tempfile.TemporaryDirectory() as scratch:  # an index of its own: the clone's stays as it is
             index = {"GIT_INDEX_FILE": str(Path(scratch) / "index")}
-            _git_out(root, "read-tree", head, env=index)
+            git_output(root, "read-tree", head, env=index)
             # every result HEAD holds goes (its plots would pass for the run's), then the run's own come in
-            _git_out(root, "rm", "-r", "-q", "--cached", "--ignore-unmatch", "--", *run_results(root), *RUN_FILES,
+            git_output(root, "rm", "-r", "-q", "--cached", "--ignore-unmatch", "--", *run_results(root), *RUN_FILES,
                      env=index)
             for path, data in files.items():
-                blob = _git_out(root, "hash-object", "-w", "--stdin", stdin=data)
-                _git_out(root, "update-index", "--add", "--cacheinfo", f"100644,{blob},{path}", env=index)
-            tree = _git_out(root, "write-tree", env=index)
+                blob = git_output(root, "hash-object", "-w", "--stdin", stdin=data)
+                git_output(root, "update-index", "--add", "--cacheinfo", f"100644,{blob},{path}", env=index)
+            tree = git_output(root, "write-tree", env=index)
         origin = json.loads((folder / ORIGIN).read_text()) if (folder / ORIGIN).is_file() else {}
         message = (f"{folder.name}: the run saved in {RUNS_DIR / folder.name}, restored as an experiment of HEAD "
                    f"(saved from experiment commit {origin.get('commit', 'unknown')}, "
                    f"baseline {origin.get('baseline_commit', 'unknown')})")
-        commit = _git_out(root, "-c", "user.name=seepp", "-c", "user.email=seepp@localhost",
+        commit = git_output(root, "-c", "user.name=seepp", "-c", "user.email=seepp@localhost",
                           "commit-tree", tree, "-p", head, "-m", message)
-        _git_out(root, "update-ref", f"refs/exps/{head[:2]}/{head[2:]}/{folder.name}", commit)
+        git_output(root, "update-ref", f"refs/exps/{head[:2]}/{head[2:]}/{folder.name}", commit)
         echo(f"{folder.name}: restored as an experiment of HEAD ({commit[:7]})")
         restored.append(folder.name)
     return restored

@@ -63,6 +63,9 @@ def pipeline_stages(root: Path) -> dict[str, dict]:
     return yaml.safe_load((root / "dvc.yaml").read_text())["stages"] or {}
 
 
+OUTPUT_KINDS = ("outs", "metrics", "plots")  # every way dvc.yaml names what a stage writes
+
+
 def output_paths(stage: dict, kinds: tuple[str, ...] = ("outs",)) -> list[str]:
     """A dvc.yaml stage's paths under `kinds` (outs, metrics), each entry bare or with its options."""
     return [str(next(iter(entry)) if isinstance(entry, dict) else entry)

@@ -20,7 +20,7 @@ import yaml
 from seepp.core.errors import SeeppError
 from seepp.core.numbers import flatten
 from seepp.core.paths import PARAMS_CHECKED
-from seepp.experiments.deps import output_paths, pipeline_stages
+from seepp.experiments.deps import OUTPUT_KINDS, output_paths, pipeline_stages
 
 UNCHANGING = {PARAMS_CHECKED.as_posix()}  # outputs whose bytes are the same after every run: nothing follows them
 
@@ -80,7 +80,7 @@ def _inside(dep: str, path: str) -> bool:
 
 
 def _writes(stage: dict) -> list[str]:
-    return output_paths(stage, ("outs", "metrics", "plots"))
+    return output_paths(stage, OUTPUT_KINDS)
 
 
 def would_run(root: Path, params: dict, status: dict, targets: list[str] = ()) -> list[StageRun]:
