@@ -1,6 +1,12 @@
 """Damaged files and bad input, met by the library: each is one SeeppError naming the file and its fix,
 never a traceback from deep inside, never a wrong answer given silently."""
 
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -233,3 +239,31 @@ def test_a_lock_torn_by_a_killed_dvc_is_put_back_whole(tmp_path, monkeypatch):
         mend_lock(said.append)
         assert LOCK.read_text() == whole
     assert len(said) == 3 and "torn by a killed run" in said[0]
+
+
+def test_a_dvc_lock_entry_of_a_dead_or_zombie_process_is_released_and_a_live_ones_kept(tmp_path, monkeypatch):
+    """A SIGKILLed DVC left in .dvc/tmp/rwlock blocks the next `dvc repro` while its process exists, and
+    a zombie (an exit no one has collected) exists to DVC: seepp repro drops both kinds, keeps a live
+    process's entries, and leaves a lock it has nothing to drop untouched."""
+    from seepp.experiments.running import RWLOCK, release_dead_locks
+
+    monkeypatch.chdir(tmp_path)
+    RWLOCK.parent.mkdir(parents=True)
+    zombie = subprocess.Popen(["true"])
+    deadline = time.time() + 10
+    while Path(f"/proc/{zombie.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z" and time.time() < deadline:
+        time.sleep(0.05)
+    gone = subprocess.run(["sh", "-c", "echo $$"], capture_output=True, text=True).stdout.strip()
+    live = {"pid": os.getpid(), "cmd": "dvc repro train"}
+    held = {"write": {"data/raw": {"pid": zombie.pid, "cmd": "dvc repro render"}, "models/video": live},
+            "read": {"data/params.checked": [{"pid": zombie.pid, "cmd": "dvc repro render"}, live],
+                     "data/sides": [{"pid": int(gone), "cmd": "dvc repro sides"}]}}
+    RWLOCK.write_text(json.dumps(held))
+    said = []
+    release_dead_locks(said.append)
+    assert json.loads(RWLOCK.read_text()) == {"write": {"models/video": live}, "read": {"data/params.checked": [live]}}
+    assert len(said) == 1 and f"dvc repro render (PID {zombie.pid})" in said[0] and "dvc repro sides" in said[0]
+    kept = RWLOCK.read_text()
+    release_dead_locks(said.append)
+    assert RWLOCK.read_text() == kept and len(said) == 1
+    zombie.wait()

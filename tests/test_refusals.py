@@ -203,12 +203,13 @@ def test_a_broken_params_yaml_is_an_error_for_every_command_that_reads_it(tmp_pa
     assert fragment in result.stderr.strip().splitlines()[-1], result.stderr
 
 
-def _stage_processes(root: Path) -> list[int]:
-    """Processes running a stage's script in `root`."""
+def _stage_processes(root: Path, running: str = "stages.") -> list[int]:
+    """Live processes (not zombies) in `root` whose command holds `running` (a stage's script, by default)."""
     found = []
     for proc in Path("/proc").iterdir():
         try:
-            if proc.name.isdigit() and "stages." in (proc / "cmdline").read_bytes().decode(errors="replace") \
+            if proc.name.isdigit() and running in (proc / "cmdline").read_bytes().decode(errors="replace") \
+                    and (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z" \
                     and Path(os.readlink(proc / "cwd")) == root:
                 found.append(int(proc.name))
         except OSError:
@@ -278,7 +279,8 @@ def test_the_params_stage_comes_first_and_every_stage_depends_on_it():
 
 @pytest.mark.parametrize("how, videos", [(signal.SIGTERM, 30), (signal.SIGKILL, 33)], ids=["sigterm", "sigkill"])
 def test_killing_seepp_repro_stops_its_stage_and_the_next_run_recovers(workspace, tmp_path, how, videos):
-    """SIGTERM is passed to DVC's process group; SIGKILL takes DVC with seepp, and the stage with DVC."""
+    """SIGTERM is passed to DVC's process group; SIGKILL takes DVC with seepp, and the stage with DVC; the
+    next seepp repro finishes the render as an uninterrupted one would have."""
     root, ci = workspace
     params = (root / "params.yaml").read_text()
     # a render long enough to kill, of another size in each case, so each has a stage to run
@@ -298,10 +300,12 @@ def test_killing_seepp_repro_stops_its_stage_and_the_next_run_recovers(workspace
         process.send_signal(how)
         process.wait(timeout=60)
         deadline = time.time() + 30
-        while _stage_processes(root) and time.time() < deadline:
+        while _stage_processes(root, "") and time.time() < deadline:
             time.sleep(0.2)
         assert not _stage_processes(root), "the stage ran on after seepp repro was killed"
-        again = run(["dvc", "repro", "render"], root)
+        assert not _stage_processes(root, "dvc"), "DVC ran on after seepp repro was killed"
+        # seepp repro: a killed DVC not yet reaped (a zombie) still holds DVC's rwlock to `dvc repro`
+        again = seepp("repro", "render", cwd=root)
         assert again.returncode == 0, again.stderr[-2000:]
         fresh = run([sys.executable, "-m", "seepp.cli", "render", "--out", str(tmp_path / "raw"), "--quiet"], root)
         assert fresh.returncode == 0, fresh.stderr
