@@ -8,9 +8,9 @@ Tables II and III take their headline numbers from it (the evaluate stage).
 """
 
 from seepp.core.errors import run_stage
-from seepp.core.files import write_metrics
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import JUDGE_DIR, JUDGE_METRICS, SIDES_DIR
+from seepp.core.paths import JUDGE_DIR, JUDGE_METRICS, SIDES_DIR, curve_file
 from seepp.core.tracking import tracked_run
 from seepp.data.keyframes import frame_set
 from seepp.data.sides import side_videos, validation_keyframes
@@ -36,9 +36,10 @@ def main():
                                             "empty_slots_read_empty": board["empty_slots_read_empty"],
                                             "inventory_exact": inventory["exact_match"]}
         metrics["training"] = training
-        run.log_model(JUDGE_DIR)
+        run.log_model(JUDGE_DIR, "judge")
         run.log_metrics(metrics)
     write_metrics(JUDGE_METRICS, metrics, first=("validation",))
+    write_json(curve_file("judge"), run.curve())
     summary = ", ".join(f"{split} {m['occupied_slots']['both']}% of {m['occupied_slots']['slots']}"
                         for split, m in metrics["validation"].items())
     print(f"judge: validation board letters read right (letter & color): {summary}; epoch {training['epoch_kept']}")

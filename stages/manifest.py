@@ -2,13 +2,17 @@
 
 from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
-from seepp.core.params import load_params
+from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import DATA_METRICS, MANIFEST_DIR, RAW_DIR, SIDES_DIR
+from seepp.core.tracking import tracked_run
 from seepp.data.manifest import build_manifest
 
 
 def main():
-    metrics = build_manifest(load_params().data, RAW_DIR, MANIFEST_DIR, SIDES_DIR)
+    data = load_params().data
+    with tracked_run("manifest", {"data": as_mapping(data)}) as run:
+        metrics = build_manifest(data, RAW_DIR, MANIFEST_DIR, SIDES_DIR)
+        run.log_metrics(metrics)
     write_metrics(DATA_METRICS, metrics, first=("videos", "words", "splits"))
     print(f"manifests: {metrics['videos']} videos, {metrics['frames']} frames, {metrics['words']} words")
 

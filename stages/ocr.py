@@ -12,7 +12,7 @@ import pyarrow as pa
 from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS, SIDES_DIR
+from seepp.core.paths import MANIFEST_DIR, OCR_BLUR_PLOT, OCR_DIR, OCR_METRICS, SIDES_DIR, curve_file
 from seepp.core.tracking import tracked_run
 from seepp.data.keyframes import frame_set
 from seepp.data.manifest import read_frames, read_videos
@@ -42,10 +42,11 @@ def main():
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",
                    **metrics, "training": {"videos": len(train), "reader_side_videos": len(reader_videos),
                                            **training}}
-        run.log_model(OCR_DIR)
+        run.log_model(OCR_DIR, "ocr")
         run.log_metrics(metrics)
     write_metrics(OCR_METRICS, metrics, first=("clean",))
     write_json(OCR_BLUR_PLOT, blur_curve)
+    write_json(curve_file("ocr"), run.curve())
     board = metrics["clean"]["board"]
     occupied = board["occupied_slots"]  # the headline: empty slots (half of them) are read right far more easily
     print(f"ocr: letters on the board: letter {occupied['letter']}%, color {occupied['color']}% of {occupied['slots']} "

@@ -5,9 +5,9 @@ the simulator, so moving the camera or the arm re-runs `planner_eval`, not this.
 """
 
 from seepp.core.errors import run_stage
-from seepp.core.files import write_metrics
+from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS
+from seepp.core.paths import MANIFEST_DIR, PLANNER_DIR, PLANNER_TRAIN_METRICS, curve_file
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_videos
 from seepp.data.splits import train_test
@@ -20,10 +20,10 @@ def main():
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
     with tracked_run("planner_train", {"seed": params.seed, "split": split, "planner": as_mapping(planner_params)}) as run:
         training = train_planner(train, planner_params, PLANNER_DIR, run, held_out=test)
-        run.log_model(PLANNER_DIR)
         log_mlflow_model(run, PLANNER_DIR)
         run.log_metrics(training)
     write_metrics(PLANNER_TRAIN_METRICS, {"split": split, **training}, first=("final_loss",))
+    write_json(curve_file("planner_train"), run.curve())
     print(f"planner_train: {training['steps']} steps on {training['examples']} plans, "
           f"final loss {training['final_loss']:.4f}, held-out {training['held_out_loss']:.4f}")
 

@@ -10,7 +10,7 @@ only, nothing to train here. In every case models/text_encoder/encoder.json says
 from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS
+from seepp.core.paths import MANIFEST_DIR, SPEC_FILE, TEXT_ENCODER_DIR, TEXT_ENCODER_METRICS, curve_file
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
@@ -56,8 +56,9 @@ def main():
             metrics["zero_shot"] = "n/a: a text-only encoder"
         run.log_metrics(metrics)
         write_json(TEXT_ENCODER_DIR / SPEC_FILE, spec)
-        run.log_model(TEXT_ENCODER_DIR)
+        run.log_model(TEXT_ENCODER_DIR, "text_encoder")
     write_metrics(TEXT_ENCODER_METRICS, metrics, first=("zero_shot",))
+    write_json(curve_file("text_encoder"), run.curve())  # [] unless glyph CLIP was trained
     if isinstance(metrics["zero_shot"], dict):
         shot = metrics["zero_shot"]
         print(f"text_encoder: glyph CLIP zero-shot letter and color, held-out glyphs upright "

@@ -12,7 +12,7 @@ from contextlib import nullcontext
 from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR
+from seepp.core.paths import MANIFEST_DIR, TRAIN_LOSS_PLOT, TRAIN_METRICS, VIDEO_DIR, curve_file
 from seepp.core.registry import MODELS
 from seepp.core.tracking import tracked_run
 from seepp.data.manifest import read_frames, read_videos
@@ -20,7 +20,7 @@ from seepp.data.splits import train_test
 from seepp.text.encoders import read_spec
 from seepp.video.conditioning import Conditioner
 from seepp.video.data import read_sequences
-from seepp.video.held_out import hold_out, loss_curve
+from seepp.video.held_out import hold_out, loss_curve, step_curve
 from seepp.video.train import train_video
 
 
@@ -43,9 +43,10 @@ def main():
         history, held_history = metrics.pop("history"), metrics.pop("held_out_history")
         metrics = {"split": split, **metrics, "encoder": (spec or {}).get("identity", MODELS[video.model][0])}
         run.log_metrics(metrics)
-        run.log_model(VIDEO_DIR)
+        run.log_model(VIDEO_DIR, "video", kind=video.model)
     write_metrics(TRAIN_METRICS, metrics, first=("held_out", "final_loss", "final_mse"))
     write_json(TRAIN_LOSS_PLOT, loss_curve(history, held_history, metrics["steps"] // metrics["epochs"]))
+    write_json(curve_file("train"), step_curve(history, held_history))
     print(f"train: {video.model} on the {split} split, {metrics['steps']} steps, final mse {metrics['final_mse']}, "
           f"{metrics['frames_per_second']} frames/s")
     if held := metrics.get("held_out"):

@@ -23,7 +23,19 @@ def _metrics(root: Path) -> None:
                                          "held_out_mse": 0.002 / e, "held_out_rollout_mse": 0.004,
                                          "held_out_copy_initial_mse": 0.006} for e in (1, 2, 3)],
             "metrics/video_keyframes.json": [{"keyframe": k, "letter": 90.0, "color": 95.0, "both": 88.0}
-                                             for k in (1, 2, 3, 4)]}
+                                             for k in (1, 2, 3, 4)],
+            # per step, a held-out number only at an epoch's last step (None at the others), as Run.curve writes
+            "metrics/curves/train.json": [{"step": t, "loss": 1.0 / t, "mse": 0.5 / t, "kl": 0.2,
+                                           **{k: (0.8 / t if t % 3 == 0 else None) for k in ("held_out_mse",
+                                                                                          "held_out_rollout_mse")}}
+                                          for t in range(1, 10)],
+            "metrics/curves/planner_train.json": [{"step": t, "loss": 3.0 / (t + 1), "lr": 0.001,
+                                                   "held_out_loss": 3.5 / (t + 1) if t % 2 else None} for t in range(6)],
+            "metrics/curves/text_encoder.json": [{"step": t, "loss": 4.0 - t, "lr": 0.001} for t in range(3)]}
+    for stage in ("ocr", "judge"):
+        rows[f"metrics/curves/{stage}.json"] = [{"step": t, **{f"loss_{k}": 1.0 / (t + 1) for k in
+                                                              ("where", "heat", "letter", "color", "total")}}
+                                                for t in range(4)]
     for name, value in rows.items():
         (root / name).parent.mkdir(parents=True, exist_ok=True)
         (root / name).write_text(json.dumps(value))
@@ -49,7 +61,7 @@ def test_dvc_plots_show_renders_offline_with_titled_axes_and_a_color_per_series(
     html = page_file.read_text()
     assert "cdn.jsdelivr" not in html and "<script src=" not in html  # nothing fetched when it is opened
     for label in ("Gaussian blur sigma (px)", "accuracy (%)", "epoch", "MSE per pixel (frames in [0, 1])",
-                  "keyframe (after action k)"):
+                  "keyframe (after action k)", "step", "cross-entropy per token"):
         assert f'"title": "{label}"' in html
 
     requests, errors = [], []
@@ -66,7 +78,7 @@ def test_dvc_plots_show_renders_offline_with_titled_axes_and_a_color_per_series(
         colors = page.evaluate("""() => {
             const palette = [[76, 120, 168], [245, 133, 24], [228, 87, 86], [114, 183, 178], [84, 162, 75]];
             const found = {};
-            for (const id of ['ocr_blur', 'train_loss', 'video_keyframes']) {
+            for (const id of ['ocr_blur', 'train_loss', 'video_keyframes', 'video_curve']) {
                 const canvas = document.querySelector('#' + id + ' canvas');
                 const data = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
                 found[id] = palette.map(([r, g, b]) => {
@@ -82,7 +94,7 @@ def test_dvc_plots_show_renders_offline_with_titled_axes_and_a_color_per_series(
         browser.close()
     assert not errors and not requests, (errors, requests)
     drawn = {chart: sum(n > 20 for n in counts) for chart, counts in colors.items()}
-    assert drawn == {"ocr_blur": 5, "train_loss": 4, "video_keyframes": 3}, colors
+    assert drawn == {"ocr_blur": 5, "train_loss": 4, "video_keyframes": 3, "video_curve": 5}, colors
     assert images == [60, 60, 60]  # the three figures, as images, loaded from beside the page
 
 

@@ -1,9 +1,13 @@
 """MLflow tracking: what a run records, its name, and the runs that die or start together."""
 
+import hashlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
+
+from pathlib import Path
 
 import pytest
 
@@ -24,7 +28,7 @@ def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
         run.log_metrics({"test_words": {"task_success": 99.5}})
         (tmp_path / "model").mkdir()
         (tmp_path / "model" / "weights.pt").write_bytes(b"w")
-        run.log_model(tmp_path / "model")
+        uri_of_model = run.log_model(tmp_path / "model", "ocr", load_and_call=("pathlib:Path", "pathlib:Path.joinpath"))
     client = MlflowClient(uri)
     [found] = client.search_runs([client.get_experiment_by_name(EXPERIMENT).experiment_id])
     assert found.data.params["planner.n_layer"] == "2"
@@ -33,7 +37,13 @@ def test_tracked_run_records_params_metrics_and_tags(tmp_path, monkeypatch):
     assert found.data.tags["mlflow.source.git.commit"] == found.data.tags["git_sha"] != "unknown"
     assert found.data.tags["seepp.pid"] == str(os.getpid()) and found.data.tags["mlflow.user"]
     assert found.data.metrics["test_words.task_success"] == 99.5
-    assert [a.path for a in client.list_artifacts(found.info.run_id, "model")] == ["model/weights.pt"]
+    # an MLflow Model, registered: loading it runs the named loader on its copy of the folder
+    import mlflow
+
+    model = mlflow.pyfunc.load_model("models:/seepp-ocr/latest")
+    assert Path(model.predict("weights.pt")).read_bytes() == b"w" and model.metadata.model_uuid in uri_of_model
+    assert [v.version for v in client.search_model_versions("name = 'seepp-ocr'")] == [1]
+    assert run.curve() == [{"step": 0, "loss": 1.0}, {"step": 1, "loss": 0.5}, {"step": 2, "loss": round(1 / 3, 6)}]
     assert found.info.artifact_uri.startswith((tmp_path / "mlruns").as_uri())  # beside the store, not the cwd
     assert (tmp_path / "mlruns").is_dir() and "mlflow.parentRunId" not in found.data.tags  # no dvc above pytest
     assert client.get_experiment_by_name(EXPERIMENT).tags["mlflow.experimentKind"] == "custom_model_development"
@@ -125,10 +135,15 @@ def test_one_dvc_repro_nests_its_stages_under_one_parent_run(tmp_path):
     repo = tmp_path / "repo"
     repo.mkdir()
     (repo / "stage.py").write_text("import sys\nfrom pathlib import Path\nfrom seepp.core.tracking import tracked_run\n"
-                                   "with tracked_run(sys.argv[1], {}):\n    Path(sys.argv[1]).touch()\n")
+                                   "with tracked_run(sys.argv[1], {}) as run:\n"
+                                   "    Path('data', sys.argv[1]).write_text(sys.argv[1])\n"
+                                   "    run.log_metrics({'headline': 1.5}, run_id=run.parent)\n")
+    (repo / "params.yaml").write_text("seed: 3\nvideo:\n  epochs: 2\n")
+    (repo / "data").mkdir()
     (repo / "dvc.yaml").write_text("stages:\n"
-                                   "  first:\n    cmd: python stage.py first\n    outs: [first]\n"
-                                   "  second:\n    cmd: python stage.py second\n    deps: [first]\n    outs: [second]\n")
+                                   "  first:\n    cmd: python stage.py first\n    outs: [data/first]\n"
+                                   "  second:\n    cmd: python stage.py second\n    deps: [data/first]\n"
+                                   "    outs: [data/second]\n")
     env = {**os.environ, "SEEPP_MLFLOW_URI": uri, "DVC_NO_ANALYTICS": "1"}
     env.pop("DVC_EXP_NAME", None)
     for command in (["git", "init", "-q"], ["dvc", "init", "-q"], ["dvc", "repro", "-q"], ["dvc", "repro", "-q", "-f"]):
@@ -144,6 +159,13 @@ def test_one_dvc_repro_nests_its_stages_under_one_parent_run(tmp_path):
     for child in children:
         by_parent.setdefault(child.data.tags["mlflow.parentRunId"], []).append(child.data.tags["stage"])
     assert set(by_parent) == set(parents) and all(sorted(v) == ["first", "second"] for v in by_parent.values())
+    # the parent holds the whole params.yaml and what a stage logged to it; a stage names the data it read
+    assert all(r.data.params == {"seed": "3", "video.epochs": "2"} and r.data.metrics == {"headline": 1.5}
+               for r in parents.values())
+    md5 = hashlib.md5(b"first").hexdigest()
+    for child in children:
+        names = [(d.dataset.name, d.dataset.digest, d.tags[0].value) for d in child.inputs.dataset_inputs]
+        assert names == ([("data/first", md5, "second")] if child.data.tags["stage"] == "second" else [])
 
 
 def test_a_finished_experiments_runs_get_its_own_commit(tmp_path, monkeypatch):
@@ -207,3 +229,62 @@ def test_seepp_ui_serves_mlflow_and_its_address_opens_on_the_runs_in_chromium(tm
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=30)
+
+
+def test_a_store_copied_with_its_artifacts_reads_and_writes_its_own(tmp_path, monkeypatch):
+    """MLflow stores artifact locations absolute: a clone's mlflow.db and mlruns/ copied elsewhere, the
+    original gone, still load their models, and a new run writes beside the copy."""
+    import mlflow
+    from mlflow.tracking import MlflowClient
+
+    from seepp.core.tracking import EXPERIMENT, open_store, tracked_run
+
+    first, copy = tmp_path / "first", tmp_path / "copy"
+    (first / "model").mkdir(parents=True)
+    (first / "model" / "weights.pt").write_bytes(b"w")
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", f"sqlite:///{first / 'mlflow.db'}")
+    with tracked_run("judge", {}) as run:
+        run.log_model(first / "model", "judge", load_and_call=("pathlib:Path", "pathlib:Path.joinpath"))
+    shutil.copytree(first, copy)
+    shutil.rmtree(first)
+    uri = f"sqlite:///{copy / 'mlflow.db'}"
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", uri)
+    open_store()
+    mlflow.set_tracking_uri(uri)
+    model = mlflow.pyfunc.load_model("models:/seepp-judge/1")
+    assert Path(model.predict("weights.pt")).read_bytes() == b"w"
+    with tracked_run("judge", {}) as again:
+        pass
+    client = MlflowClient(uri)
+    assert client.get_run(again.run_id).info.artifact_uri.startswith((copy / "mlruns").as_uri())
+    assert client.get_experiment_by_name(EXPERIMENT).artifact_location == (copy / "mlruns").as_uri()
+    assert not first.exists()
+
+
+def test_a_curve_has_every_metric_in_every_row(tmp_path, monkeypatch):
+    from seepp.core.tracking import tracked_run
+
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    with tracked_run("planner_train", {}) as run:
+        run.log_step(1, loss=2.0)
+        run.log_step(2, loss=1.0)
+        run.log_step(2, held_out_loss=1.25)
+    assert run.curve() == [{"step": 1, "loss": 2.0, "held_out_loss": None},
+                           {"step": 2, "loss": 1.0, "held_out_loss": 1.25}]
+
+
+@pytest.mark.slow
+def test_the_ocr_as_an_mlflow_model_reads_as_the_ocr(tiny_ocr, tmp_path, monkeypatch):
+    """The trained OCR logged by its stage's call, loaded back by its registered name, reads a rendered
+    test keyframe as OcrReader does."""
+    import mlflow
+
+    from seepp.core.tracking import tracked_run
+    from seepp.data.keyframes import frame_set
+
+    monkeypatch.setenv("SEEPP_MLFLOW_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    with tracked_run("ocr", {}) as run:
+        run.log_model(tiny_ocr["dir"], "ocr")  # as the ocr stage logs it
+    images = frame_set(tiny_ocr["frames"], tiny_ocr["test"][:2], keyframes_only=True).images
+    model = mlflow.pyfunc.load_model("models:/seepp-ocr/latest")
+    assert model.predict(images) == tiny_ocr["reader"].read(images)

@@ -107,7 +107,7 @@ def ui(port: int = typer.Option(5000, help="the port on 127.0.0.1 to serve it on
     import subprocess
     import sys
 
-    from seepp.core.tracking import EXPERIMENT, tracking_uri
+    from seepp.core.tracking import EXPERIMENT, open_store, tracking_uri
     from seepp.core.workers import die_with_parent
 
     at_least(port, 1, "--port", 65535)
@@ -116,6 +116,7 @@ def ui(port: int = typer.Option(5000, help="the port on 127.0.0.1 to serve it on
         raise SeeppError(f"no MLflow store at {uri[len('sqlite:///'):]}: run a stage first (`dvc repro`)")
     from mlflow.tracking import MlflowClient
 
+    open_store()  # a store copied or moved with its mlruns/ serves its own artifacts
     experiment = MlflowClient(uri).get_experiment_by_name(EXPERIMENT)
     if experiment is None:
         raise SeeppError(f"the store {uri} has no {EXPERIMENT} experiment: run a stage first (`dvc repro`)")

@@ -1,10 +1,12 @@
 """Experiment tracking: MLflow with a sqlite store at the repository root.
 
-Every training and evaluation stage logs through `tracked_run`, so all runs land in one
-`mlflow.db`, including runs of queued DVC experiments, which execute in a temporary copy
-of the repo under .dvc/tmp/exps/ (the URI is absolute and points back at the real root).
-Browse with `mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1`. A `dvc repro`
-or `dvc exp run` groups its stages' runs under one parent run (`pipeline-<experiment>`).
+Every stage logs through `tracked_run`, so all runs land in one `mlflow.db`, including runs of
+queued DVC experiments, which execute in a temporary copy of the repo under .dvc/tmp/exps/ (the
+URI is absolute and points back at the real root). Browse with `seepp ui`. A `dvc repro` or `dvc
+exp run` groups its stages' runs under one parent run (`pipeline-<experiment>`), which carries the
+whole params.yaml and, from the report stage, the headline metrics. Each run names the data it read
+as MLflow datasets (the md5s of dvc.lock); each trained model is an MLflow Model registered under
+`seepp-<name>`. A store moved with its `mlruns/` is re-homed first (seepp.core.mlflow_store).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 from seepp.core.errors import sigterm_raises_exit
 from seepp.core.files import file_lock
+from seepp.core.mlflow_store import rehome_store, stage_inputs
 from seepp.core.numbers import flatten
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
@@ -47,6 +50,13 @@ def _artifact_location() -> str | None:
     (mlflow#7670), so the location is absolute either way; None: the store's own default."""
     uri = tracking_uri()
     return (Path(uri[len("sqlite:///"):]).parent / "mlruns").as_uri() if uri.startswith("sqlite:///") else None
+
+
+def open_store() -> None:
+    """Before the store is opened: a store moved with its mlruns/ re-homed (seepp.core.mlflow_store)."""
+    uri = tracking_uri()
+    if uri.startswith("sqlite:///"):
+        rehome_store(Path(uri[len("sqlite:///"):]), EXPERIMENT)
 
 
 def _store_lock() -> Path | None:
@@ -120,9 +130,16 @@ def _parent_run(client, experiment_id: str, experiment_name: str, tags: dict) ->
     if found:
         client.update_run(found[0].info.run_id, status="RUNNING")
         return found[0].info.run_id
+    from mlflow.entities import Param
+
+    from seepp.core.options import read_params_file
+    from seepp.core.paths import PARAMS_FILE
+
     own = {k: v for k, v in tags.items() if not k.startswith("mlflow.source.name")}
     run = client.create_run(experiment_id, run_name=f"pipeline-{experiment_name}",
                             tags={**own, "stage": "pipeline", "seepp.pipeline": key, "seepp.pid": str(pid)})
+    whole = read_params_file(PARAMS_FILE) if PARAMS_FILE.is_file() else {}  # this workspace's: an experiment's own
+    client.log_batch(run.info.run_id, params=[Param(k, str(v)[:500]) for k, v in flatten(whole).items()])
     return run.info.run_id
 
 
@@ -150,13 +167,25 @@ def run_name(stage: str, params: dict, experiment: str) -> str:
     return "-".join(str(part) for part in (stage, params.get("model"), params.get("split"), experiment) if part)
 
 
-class Run:
-    """A thin handle on the active run: step metrics are buffered and sent in batches,
-    since every sqlite write is a transaction."""
+# Each trained model's registered name (`models:/seepp-ocr/latest`; a video model's adds its kind)
+REGISTERED = {"planner": "seepp-planner", "ocr": "seepp-ocr", "judge": "seepp-judge",
+              "text_encoder": "seepp-text-encoder", "video": "seepp-video"}
+# The pyfunc models' seepp functions (seepp.core.mlflow_models): the one that loads a model folder, the one
+# that runs it on predict's input. The planner is a transformers model (seepp.planner.train.log_mlflow_model).
+PYFUNC_MODELS = {"ocr": ("seepp.ocr.model:OcrReader", "seepp.ocr.model:OcrReader.read"),
+                 "judge": ("seepp.ocr.model:OcrReader", "seepp.ocr.model:OcrReader.read"),
+                 "text_encoder": ("seepp.text.encoders:encoder_at", "seepp.text.encoders:TextEncoder.encode"),
+                 "video": ("seepp.video.imagine:VideoPredictor", "seepp.video.imagine:imagine")}
 
-    def __init__(self, client, run_id: str):
-        self.client, self.run_id = client, run_id
+
+class Run:
+    """A thin handle on the active run: step metrics are buffered and sent in batches, since every sqlite
+    write is a transaction, and kept as the run's curve (what the stage writes for `dvc plots`)."""
+
+    def __init__(self, client, run_id: str, parent: str | None = None):
+        self.client, self.run_id, self.parent = client, run_id, parent
         self._pending = []
+        self._steps: dict[int, dict[str, float]] = {}
 
     def _metric(self, key: str, value: float, step: int):
         from mlflow.entities import Metric
@@ -165,23 +194,60 @@ class Run:
 
     def log_step(self, step: int, **metrics: float):
         self._pending += [self._metric(k, v, step) for k, v in metrics.items()]
+        self._steps.setdefault(int(step), {}).update({k: round(float(v), 6) for k, v in metrics.items()})
         if len(self._pending) >= 200:
             self.flush()
 
-    def log_metrics(self, metrics: dict):
-        """Final numbers (nested dicts flattened to dotted keys; non-numbers skipped)."""
-        self._pending += [self._metric(k, v, 0) for k, v in flatten(metrics).items()
-                          if isinstance(v, (int, float)) and not isinstance(v, bool)]
-        self.flush()
+    def curve(self) -> list[dict]:
+        """Every step logged, in order: {"step": s, metric: value, ...}, every row with every metric, None at
+        the steps it was not logged at (a held-out loss: once an epoch), which plots leave out."""
+        names = list(dict.fromkeys(name for values in self._steps.values() for name in values))
+        return [{"step": step, **{name: values.get(name) for name in names}}
+                for step, values in sorted(self._steps.items())]
 
-    def log_model(self, folder: Path):
-        """The trained model's files, as the run's `model` artifacts (what the stage wrote to its out)."""
-        self.client.log_artifacts(self.run_id, str(folder), "model")
+    def log_metrics(self, metrics: dict, run_id: str | None = None):
+        """Final numbers (nested dicts flattened to dotted keys; non-numbers skipped), to this run or `run_id`."""
+        final = [self._metric(k, v, 0) for k, v in flatten(metrics).items()
+                 if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if run_id is None:
+            self._pending += final
+            self.flush()
+        elif final:
+            self.client.log_batch(run_id, metrics=final)
+
+    def log_model(self, folder: Path, name: str, kind: str | None = None,
+                  load_and_call: tuple[str, str] | None = None) -> str:
+        """The trained model folder as an MLflow Model (seepp.core.mlflow_models, its functions
+        PYFUNC_MODELS[name] unless given), registered as REGISTERED[name] (with `-kind`); -> its model URI."""
+        import mlflow
+        from importlib.metadata import version
+
+        from seepp.core.mlflow_models import FolderModel
+
+        # requirements given, so MLflow does not infer them by importing the model in a subprocess
+        requirements = [f"{package}=={version(package)}" for package in ("torch", "numpy")]
+        mlflow.set_tracking_uri(self.client.tracking_uri)
+        with mlflow.start_run(run_id=self.run_id):  # our run, resumed in MLflow's fluent API; tracked_run ends it
+            info = mlflow.pyfunc.log_model(name=name, python_model=FolderModel(*(load_and_call or PYFUNC_MODELS[name])),
+                                           artifacts={"model": str(folder)}, pip_requirements=requirements,
+                                           registered_model_name="-".join(filter(None, (REGISTERED[name], kind))))
+        return info.model_uri
 
     def flush(self):
         if self._pending:
             self.client.log_batch(self.run_id, metrics=self._pending)
             self._pending = []
+
+
+def _log_inputs(client, run_id: str, stage: str) -> None:
+    """The data the DVC stage read, as MLflow datasets named by path, digested by dvc.lock's md5."""
+    from mlflow.entities import Dataset, DatasetInput, InputTag
+
+    inputs = [DatasetInput(Dataset(name=path, digest=md5[:36], source_type="local",
+                                   source=(Path.cwd() / path).as_uri()), tags=[InputTag("mlflow.data.context", stage)])
+              for path, md5 in stage_inputs(Path.cwd(), stage)]
+    if inputs:
+        client.log_inputs(run_id, datasets=inputs)
 
 
 @contextmanager
@@ -203,6 +269,7 @@ def tracked_run(stage: str, params: dict):
         tags["seepp.git_dirty"] = str(bool(_git("status", "--porcelain", "--untracked-files=no")))
     lock = _store_lock()
     with file_lock(lock) if lock else nullcontext():
+        open_store()
         client = MlflowClient()
         experiment = client.get_experiment_by_name(EXPERIMENT)
         experiment_id = experiment.experiment_id if experiment else client.create_experiment(
@@ -214,8 +281,9 @@ def tracked_run(stage: str, params: dict):
         if parent is not None:
             tags["mlflow.parentRunId"] = parent
         run = client.create_run(experiment_id, run_name=run_name(stage, params, experiment_name), tags=tags)
-    handle = Run(client, run.info.run_id)
+    handle = Run(client, run.info.run_id, parent)
     client.log_batch(run.info.run_id, params=[Param(k, str(v)[:500]) for k, v in flatten(params).items()])
+    _log_inputs(client, run.info.run_id, stage)
     status = "FAILED"
     try:
         with sigterm_raises_exit():  # SIGTERM: the run ends FAILED

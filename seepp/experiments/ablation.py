@@ -27,8 +27,8 @@ from seepp.report.runs import experiment_refs, git
 # What a saved run keeps of its experiment's commit: the params and lock that made it, its
 # metrics, and its showcase (a folder: every file in it)
 RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.about.json", "metrics/video_keyframes.json",
-             "metrics/train.json", "metrics/train.about.json", "metrics/train_loss.json", "metrics/planner.json",
-             "metrics/planner.about.json", "metrics/spell.json", "metrics/spell.about.json",
+             "metrics/train.json", "metrics/train.about.json", "metrics/train_loss.json", "metrics/curves/train.json",
+             "metrics/planner.json", "metrics/planner.about.json", "metrics/spell.json", "metrics/spell.about.json",
              "metrics/video_per_video.json", "metrics/headline.json", "reports/showcase")
 
 

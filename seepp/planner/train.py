@@ -23,6 +23,7 @@ import torch
 from seepp.core.errors import SeeppError
 from seepp.core.grammar import COLORS, EOS, LETTERS, SEP, SPECIAL_TOKENS
 from seepp.core.params import PlannerParams
+from seepp.core.tracking import REGISTERED
 from seepp.nn import training
 from seepp.planner.corpus import training_texts
 from seepp.planner.decoding import PAD, UNK
@@ -180,7 +181,7 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
 def log_mlflow_model(run, folder: Path) -> str:
     """The saved planner as an MLflow transformers model in `run` (a `text-generation` pipeline:
     `mlflow.transformers.load_model(uri)` gives it back, raw generation without the grammar's
-    constraints); -> its model URI. The folder's files are the run's `model` artifacts as well."""
+    constraints), registered as `seepp-planner`; -> its model URI."""
     import mlflow
     import transformers
 
@@ -192,5 +193,5 @@ def log_mlflow_model(run, folder: Path) -> str:
     mlflow.set_tracking_uri(run.client.tracking_uri)
     with mlflow.start_run(run_id=run.run_id):  # our run, resumed in MLflow's fluent API; tracked_run ends it
         info = mlflow.transformers.log_model(transformers_model=components, name="planner", task="text-generation",
-                                             pip_requirements=requirements)
+                                             pip_requirements=requirements, registered_model_name=REGISTERED["planner"])
     return info.model_uri

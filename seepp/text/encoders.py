@@ -197,6 +197,16 @@ def read_spec(encoder_dir: Path = TEXT_ENCODER_DIR) -> dict:
     return spec
 
 
+def encoder_at(encoder_dir: Path) -> TextEncoder:
+    """The encoder a text_encoder stage's folder names, its weights read from that folder wherever it was
+    copied (an MLflow Model's artifacts); a one-hot one also needs its concepts (load_encoder)."""
+    spec = read_spec(encoder_dir)
+    weights = Path(encoder_dir) / Path(str(spec.get("pretrained", ""))).name
+    if spec["name"] == "clip" and weights.is_file():
+        spec = {**spec, "pretrained": str(weights)}
+    return load_encoder(spec, cache_dir=None)
+
+
 def load_encoder(spec: dict, concepts: list[str] | None = None, cache_dir: Path | None = CACHE_DIR) -> TextEncoder:
     """The encoder a spec names; one-hot also needs the training split's concepts."""
     if spec["name"] == "clip":

@@ -61,6 +61,15 @@ def _mse(a: torch.Tensor, b: torch.Tensor) -> float:
     return round(torch.mean((a.float() - b.float()) ** 2).item(), 6)
 
 
+def step_curve(history: list, held_history: list) -> list[dict]:
+    """One row per training step, for dvc plots: its loss, error and KL, and the held-out numbers at the
+    steps they were taken (None at the others). From the history the checkpoint keeps, so a resumed
+    training's curve is the whole one."""
+    held = {row["step"]: row for row in held_history}
+    return [{"step": h[0], **{name: round(h[i], 6) for i, name in ((1, "loss"), (2, "mse"), (3, "kl"))},
+             **{f"held_out_{k}": held.get(h[0], {}).get(k) for k in ("loss", "mse", "rollout_mse")}} for h in history]
+
+
 def loss_curve(history: list, held_history: list, steps_per_epoch: int) -> list[dict]:
     """One row per epoch, for dvc plots: the epoch's mean training loss, error and KL beside the
     held-out videos' numbers after it (the per-step history is in MLflow)."""
