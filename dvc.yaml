@@ -26,6 +26,9 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
+      - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
@@ -33,6 +36,7 @@ stages:
       - seepp/core/policy.py
       - seepp/core/progress.py
       - seepp/core/registry.py
+      - seepp/core/tracking.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/frames.py
@@ -60,6 +64,9 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
+      - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
       - seepp/core/params.py
@@ -67,6 +74,7 @@ stages:
       - seepp/core/policy.py
       - seepp/core/progress.py
       - seepp/core/registry.py
+      - seepp/core/tracking.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/frames.py
@@ -100,10 +108,14 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
+      - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
+      - seepp/core/tracking.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
@@ -128,6 +140,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
@@ -161,6 +175,8 @@ stages:
       - models/planner
       - metrics/planner_train.json:
           cache: false
+      - metrics/curves/planner_train.json:  # per step, for dvc plots
+          cache: false
   planner_eval:
     cmd: python -m stages.planner_eval
     deps:
@@ -169,6 +185,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
@@ -218,6 +236,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
@@ -262,6 +282,8 @@ stages:
           cache: false
       - metrics/ocr.json:
           cache: false
+      - metrics/curves/ocr.json:  # per step, for dvc plots
+          cache: false
   judge:  # the independent judge (stages/judge.py)
     cmd: python -m stages.judge
     deps:
@@ -270,6 +292,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
@@ -308,6 +332,8 @@ stages:
       - models/judge
       - metrics/judge.json:
           cache: false
+      - metrics/curves/judge.json:  # per step, for dvc plots
+          cache: false
   text_encoder:
     cmd: python -m stages.text_encoder
     deps:
@@ -316,6 +342,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
@@ -351,6 +379,8 @@ stages:
       - models/text_encoder
       - metrics/text_encoder.json:
           cache: false
+      - metrics/curves/text_encoder.json:  # per step, for dvc plots
+          cache: false
 
   train:
     cmd: python -m stages.train
@@ -360,6 +390,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
@@ -418,6 +450,8 @@ stages:
           cache: false
       - metrics/train.json:
           cache: false
+      - metrics/curves/train.json:  # per step, for dvc plots
+          cache: false
 
   evaluate:
     cmd: python -m stages.evaluate
@@ -427,6 +461,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
@@ -444,6 +480,7 @@ stages:
       - seepp/data/splits.py
       - seepp/data/viz.py
       - seepp/evaluation/__init__.py
+      - seepp/evaluation/failures.py
       - seepp/evaluation/image_metrics.py
       - seepp/evaluation/plan_scores.py
       - seepp/evaluation/records.py
@@ -501,6 +538,8 @@ stages:
           cache: false
       - reports/showcase:
           cache: false
+      - reports/worst_boards:  # the failure page's imagined boards
+          cache: false
       - metrics/video.json:
           cache: false
 
@@ -515,6 +554,8 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
@@ -532,6 +573,8 @@ stages:
       - seepp/data/manifest.py
       - seepp/data/schemas.py
       - seepp/data/splits.py
+      - seepp/evaluation/__init__.py
+      - seepp/evaluation/failures.py
       - seepp/nn/__init__.py
       - seepp/nn/crops.py
       - seepp/nn/letter_pixels.py
@@ -582,6 +625,8 @@ stages:
           cache: false
       - metrics/spell.json:
           cache: false
+      - reports/lost_scenes:  # the failure page's lost loop scenes
+          cache: false
 
   report:
     cmd: python -m stages.report
@@ -592,12 +637,15 @@ stages:
       - seepp/core/errors.py
       - seepp/core/files.py
       - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
       - seepp/core/stats.py
+      - seepp/core/tracking.py
       - seepp/core/workers.py
       - seepp/data/__init__.py
       - seepp/data/manifest.py
@@ -605,8 +653,10 @@ stages:
       - seepp/data/splits.py
       - seepp/data/viz.py
       - seepp/evaluation/__init__.py
+      - seepp/evaluation/failures.py
       - seepp/evaluation/records.py
       - seepp/report/__init__.py
+      - seepp/report/failures.py
       - seepp/report/figures.py
       - seepp/report/gallery.py
       - seepp/report/headline.py
@@ -620,6 +670,8 @@ stages:
       - metrics/video.json
       - metrics/planner.json
       - metrics/spell.json
+      - reports/worst_boards
+      - reports/lost_scenes
     outs:
       - metrics/tables.md:
           cache: false
@@ -630,6 +682,8 @@ stages:
       - reports/fig4_seen_unseen.png:
           cache: false
       - reports/gallery.html:
+          cache: false
+      - reports/failures.html:
           cache: false
     metrics:  # the only metrics file: the headline, a run a line in `dvc metrics show` and `dvc exp show`
       - metrics/headline.json:
@@ -652,6 +706,46 @@ plots:  # `dvc plots show` (offline: .dvc/config's html_template holds vega); te
       y_label: MSE per pixel (frames in [0, 1])
       y:
         metrics/train_loss.json: [mse, held_out_mse, held_out_rollout_mse, held_out_copy_initial_mse]
+  - planner_curve:
+      title: Planner (GPT-2) per step, training loss against the held-out plans' loss
+      template: lines_integer_x
+      x: step
+      x_label: step
+      y_label: cross-entropy per token
+      y:
+        metrics/curves/planner_train.json: [loss, held_out_loss]
+  - ocr_curve:
+      title: OCR per step, its loss and each part's (where, heat, letter, color)
+      template: lines_integer_x
+      x: step
+      x_label: step
+      y_label: loss
+      y:
+        metrics/curves/ocr.json: [loss_total, loss_where, loss_heat, loss_letter, loss_color]
+  - judge_curve:
+      title: Judge per step, its loss and each part's (where, heat, letter, color)
+      template: lines_integer_x
+      x: step
+      x_label: step
+      y_label: loss
+      y:
+        metrics/curves/judge.json: [loss_total, loss_where, loss_heat, loss_letter, loss_color]
+  - text_encoder_curve:
+      title: Glyph CLIP per step, contrastive loss (empty when the stage trains no encoder)
+      template: lines_integer_x
+      x: step
+      x_label: step
+      y_label: loss
+      y:
+        metrics/curves/text_encoder.json: [loss]
+  - video_curve:
+      title: Video model per step, training loss, pixel MSE and KL; held-out MSE once an epoch
+      template: lines_integer_x
+      x: step
+      x_label: step
+      y_label: loss / MSE per pixel
+      y:
+        metrics/curves/train.json: [loss, mse, kl, held_out_mse, held_out_rollout_mse]
   - video_keyframes:
       title: OCR on imagined keyframes against the plan (the paper's Fig. 5)
       template: lines_integer_x

@@ -14,13 +14,14 @@ from seepp.core.errors import run_stage
 from seepp.core.files import write_json, write_metrics
 from seepp.core.params import as_mapping, load_params
 from seepp.core.paths import (JUDGE_DIR, KEYFRAME_PLOT, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SHOWCASE_DIR, VIDEO_DIR,
-                              VIDEO_METRICS, VIDEO_PER_VIDEO)
+                              VIDEO_METRICS, VIDEO_PER_VIDEO, WORST_BOARDS_DIR)
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
 from seepp.data.viz import side_by_side_gif, step_captions
+from seepp.evaluation.failures import write_worst_boards
 from seepp.evaluation.image_metrics import Lpips
 from seepp.evaluation.showcase import showcase_videos, write_showcase
 from seepp.evaluation.video import PER_VIDEO_HOW, evaluate_model
@@ -41,10 +42,12 @@ def main():
     with tracked_run("evaluate", {"seed": params.seed, "split": split, "model": predictor.kind,
                                   "evaluate": as_mapping(params.evaluate)}) as run:
         frames = read_frames(MANIFEST_DIR)
+        worst = []
         with progress_bar(f"evaluate {predictor.kind}", total=len(test)) as advance:
             metrics, curve, samples = evaluate_model(predictor, reader, planner, test, frames,
                                                      n_samples, params.seed, lpips, advance,
-                                                     workers=default_workers(), judge=judge)
+                                                     workers=default_workers(), judge=judge, worst=worst)
+        write_worst_boards(worst, WORST_BOARDS_DIR, predictor.kind, split, "judge")
         write_showcase(predictor, planner, reader, showcase_videos(videos, per_split), frames, params.seed,
                        SHOWCASE_DIR)
         per_video = metrics.pop("per_video")

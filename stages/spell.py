@@ -13,12 +13,13 @@ from seepp.agent.spell import predictor_imagine
 from seepp.core.errors import run_stage
 from seepp.core.files import write_metrics
 from seepp.core.params import as_mapping, load_params
-from seepp.core.paths import JUDGE_DIR, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SPELL_METRICS, VIDEO_DIR
+from seepp.core.paths import JUDGE_DIR, LOST_SCENES_DIR, MANIFEST_DIR, OCR_DIR, PLANNER_DIR, SPELL_METRICS, VIDEO_DIR
 from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.core.workers import default_workers
 from seepp.data.manifest import read_frames, read_videos
 from seepp.data.splits import train_test
+from seepp.evaluation.failures import write_lost_scenes
 from seepp.ocr.model import OcrReader
 from seepp.planner.decoding import Planner
 from seepp.sim.world import World
@@ -37,12 +38,13 @@ def main():
     readers = {"ocr": OcrReader(OCR_DIR), "judge": OcrReader(JUDGE_DIR, stage="judge")}
     with tracked_run("spell", {"seed": params.seed, "split": split, "model": predictor.kind,
                                "spell": as_mapping(spell)}) as run:
-        by_reader = {}
+        by_reader, lost = {}, []
         try:
             for name, reader in readers.items():
                 with progress_bar(f"spell {predictor.kind}, {name} as reader", total=len(test)) as advance:
                     by_reader[name] = evaluate_spelling(planner, reader, imagine, world, test, initial, spell.k,
-                                                        spell.checks, params.seed, advance, workers=default_workers())
+                                                        spell.checks, params.seed, advance, workers=default_workers(),
+                                                        lost=lost if name == "ocr" else None)
         finally:
             world.close()
         judged = by_reader["judge"]
@@ -51,6 +53,7 @@ def main():
                                                                      "fidelity")}}
         run.log_metrics(metrics)
     write_metrics(SPELL_METRICS, metrics, first=("success", "fidelity"))
+    write_lost_scenes(lost, LOST_SCENES_DIR, predictor.kind, split, max(spell.checks))
     best = max(spell.checks)
     ways = metrics["success"]
     print(f"spell: {predictor.kind} on {len(test)} {split} test scenes: free plan {ways['free_plan']['success']}%, "

@@ -186,8 +186,9 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr, monkeypatch):
     imagined_plans = []  # each distinct plan of a video is imagined once: here every feed writes the true plan
     monkeypatch.setattr(evaluation, "imagine", lambda *args: imagined_plans.append(args[3]) or imagine(*args))
     test = tiny_csm["test"][:2]
+    worst = []
     metrics, curve, samples = evaluate_model(tiny_csm["predictor"], tiny_ocr["reader"], TruthPlanner(test), test,
-                                             tiny_csm["frames"], n_samples=2, seed=0, lpips=None)
+                                             tiny_csm["frames"], n_samples=2, seed=0, lpips=None, worst=worst)
     image = metrics["image_vs_truth"]
     assert [row["frame"] for row in image["per_frame"]] == [1, 2, 3, 4]
     for name in ("mse", "psnr", "ssim", "cvvdp_jod"):
@@ -219,6 +220,19 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr, monkeypatch):
         assert pipeline["per_keyframe"] == metrics["ocr_vs_plan"]["per_keyframe"]
     assert len(samples) == 2 and samples[0]["imagined"].shape == (5, 64, 64, 3)
     assert imagined_plans == [[parse_action(text) for text in video["plan"]] for video in test]
+    # the failure page's worst boards: the videos not read all right, worst first, with the pictured sample's
+    # own reading (the OCR's: no judge here) and the per-video counts the paired bootstrap resamples
+    rows = {row["video_id"]: row["ocr"] for row in metrics["per_video"]}
+    wrong = [v["video_id"] for v in test if rows[v["video_id"]]["hits"] < rows[v["video_id"]]["slots"]]
+    assert sorted(b["video_id"] for b in worst) == sorted(wrong)
+    assert [b["hits"] / b["slots"] for b in worst] == sorted(b["hits"] / b["slots"] for b in worst)
+    for board in worst:
+        i = [v["video_id"] for v in test].index(board["video_id"])
+        assert (board["hits"], board["slots"]) == (rows[board["video_id"]]["hits"], rows[board["video_id"]]["slots"])
+        truth = read_sequences(tiny_csm["frames"], [test[i]], "keyframe").frames[0].permute(0, 2, 3, 1).numpy()
+        first = imagine(tiny_csm["predictor"], truth[0], test[i]["task"], [parse_action(t) for t in test[i]["plan"]], 2, i)[0]
+        assert (board["truth"] == truth[-1]).all() and (board["imagined"] == first[-1]).all()
+        assert board["read"] == tiny_ocr["reader"].read(first[-1:])[0].to_json()
 
 
 class SloppyPlanner(TruthPlanner):

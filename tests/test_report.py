@@ -500,3 +500,37 @@ def test_model_against_model_is_a_paired_bootstrap_over_the_videos_both_scored()
     assert paired_table(runs[:1]) is None  # one judged run per split: nothing to compare
     unjudged = [Run("workspace", JUDGED, read=better.get), Run("ecsm-random", VIDEO, "saved")]
     assert paired_table(unjudged) is None  # a run evaluated before the per-video records
+
+
+def test_the_failure_page_shows_each_lost_scene_and_worst_board_with_what_was_read(ci_dataset, tmp_path):
+    """The pictures the spell and evaluate stages write, from rendered frames: the page holds one figure per
+    lost scene and per worst board, each image beside it on disk, with why it failed and what was read."""
+    from seepp.core.grammar import Obj
+    from seepp.core.paths import LOST_SCENES_DIR, WORST_BOARDS_DIR
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.evaluation.failures import write_lost_scenes, write_worst_boards
+    from seepp.report.failures import failures_html
+    from seepp.video.data import read_sequences
+
+    videos = read_videos(ci_dataset).to_pylist()[:3]
+    frames = read_frames(ci_dataset)
+    first = [video[0].permute(1, 2, 0).numpy() for video in read_sequences(frames, videos, "keyframe").frames]
+    lost = [{"video_id": v["video_id"], "word": v["word"], "sample_seed": 7, "why": "no plan accepted", "seen": ["red A"],
+             "objects": ["red A", "blue B"], "plans": ["put the red A in the first slot"], "accepted": False,
+             "imagined_read": ["A... (red, -, -, -)"], "initial": f, "imagined": [f], "pybullet": None}
+            for v, f in zip(videos[:2], first)]
+    read = {"board": [{"letter": "Q", "color": "red"}, None, None, None], "word": "Q..."}
+    worst = [{"video_id": videos[2]["video_id"], "word": videos[2]["word"], "task": videos[2]["task"],
+              "plan": list(videos[2]["plan"]), "read": read, "hits": 1, "slots": 8, "truth": first[2],
+              "imagined": first[2]}]
+    write_lost_scenes(lost, tmp_path / LOST_SCENES_DIR, "ecsm_copy", "random", 8)
+    write_worst_boards(worst, tmp_path / WORST_BOARDS_DIR, "ecsm_copy", "random", "judge")
+    page = tmp_path / "reports" / "failures.html"
+    text = failures_html(tmp_path, page)
+    sources = re.findall(r'<img src="([^"]+)"', text)
+    assert len(sources) == 3 and all((page.parent / source).is_file() for source in sources)
+    assert "Lost loop scenes: 2" in text and "Worst imagined boards: 1" in text and "red Q, -, -, -" in text
+    assert f"--scene {videos[0]['video_id']} --sample-seed 7 --k 8" in text and "1 of 8" in text
+    assert Obj("red", "A").concept in text
+    empty = failures_html(tmp_path / "nothing", tmp_path / "nothing" / "reports" / "failures.html")
+    assert "run `dvc repro spell`" in empty and "run `dvc repro evaluate`" in empty

@@ -184,7 +184,7 @@ def _stage_inputs(ci_dataset, reader):
     return test, frames, scenes, PlansFor(plans)
 
 
-def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_dataset, scene_world):
+def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_dataset, scene_world, tmp_path):
     """Plans: wrong slots (the greedy one), an absent color, right, right in another order. With a model
     imagining the truth, the checks at K = 2 find nothing and at K = 4 the right plan, which pybullet
     spells; the imagined boards are the executed ones. With a model imagining nothing, nothing is accepted."""
@@ -217,12 +217,30 @@ def test_the_spell_stage_scores_each_way_of_choosing_on_rendered_test_scenes(ci_
     assert metrics["against_free_plan"]["imagined_k2"]["rescued"] == 0
     assert metrics["seen"]["exact"] == 100.0 and metrics["seen"]["scenes"] == 2
     right_first = PlansFor({word: plans[2:3] + plans[:2] + plans[3:] for word, plans in planner.plans_of_word.items()})
+    pictured = []
     lost = evaluate_spelling(right_first, reader, _nothing_imaginer(reader), world, test, frames, k=4, checks=(4,),
-                             seed=5)
+                             seed=5, lost=pictured)
     assert lost["success"]["free_plan"]["successes"] == 2
     assert lost["against_free_plan"]["imagined_k4"] == {"rescued": 0, "lost": 2, "lost_scenes": [
         {"video_id": v["video_id"], "word": v["word"], "sample_seed": 5 + i, "seen_right": True,
          "why": "no plan accepted"} for i, v in enumerate(test)]}
+    # the failure page's pictures of those two scenes: the initial frame, no pybullet frame (nothing chosen),
+    # the four plans weighed, each imagined board as the OCR read it
+    from PIL import Image
+
+    from seepp.data.manifest import video_objects
+    from seepp.evaluation.failures import FAILURES_INDEX, write_lost_scenes
+
+    assert [scene["video_id"] for scene in pictured] == [v["video_id"] for v in test]
+    for scene, frame, video in zip(pictured, frames, test):
+        assert (scene["initial"] == frame).all() and scene["pybullet"] is None and not scene["accepted"]
+        assert len(scene["imagined"]) == len(scene["plans"]) == len(scene["imagined_read"]) == 4
+        assert scene["why"].startswith("no plan accepted") and scene["word"] == video["word"]
+        assert sorted(scene["objects"]) == sorted(obj.concept for obj in video_objects(video))
+    write_lost_scenes(pictured, tmp_path, "ecsm_copy", "random", 4)
+    index = json.loads((tmp_path / FAILURES_INDEX).read_text())
+    assert [e["video_id"] for e in index["entries"]] == [v["video_id"] for v in test]
+    assert Image.open(tmp_path / f"{test[0]['video_id']}.png").size == (6 * 64 + 5 * 4, 64)
 
 
 def test_an_imagined_board_must_be_the_plans_own_board(scene_world):

@@ -17,6 +17,7 @@ from seepp.core.stats import mcnemar_exact
 from seepp.core.plans import ground, is_valid
 from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
+from seepp.evaluation.failures import SHOWN_PLANS, board_text
 from seepp.sim.execute import Execution, execute_in_simulator, scene_from_video
 
 HOW = {
@@ -43,9 +44,30 @@ def _first(plans: list[list[Action] | None], test) -> list[Action] | None:
     return next((plan for plan in plans if plan is not None and test(plan)), None)
 
 
+def _lost_scene(world, scene, video: dict, frame, seen: list, among: list[Candidate], chosen: int | None,
+                by_color: bool, sample_seed: int) -> dict:
+    """A scene the imagination check did not spell, as the failure page shows it (seepp.evaluation.failures)."""
+    weighed = ([among[chosen]] if chosen is not None else []) + [c for i, c in enumerate(among) if i != chosen]
+    shown = weighed[:SHOWN_PLANS]
+    execution = execute_in_simulator(world, scene, among[chosen].plan, by_color) if chosen is not None else None
+    if not among:
+        why = "the planner wrote no parsable plan"
+    elif chosen is None:
+        why = "no plan accepted: no imagined final board read as the word and the plan's own board"
+    else:
+        why = f"the chosen plan did not spell the word in pybullet (its board: {board_text(execution.board)})"
+    return {"video_id": video["video_id"], "word": video["word"], "sample_seed": sample_seed, "why": why,
+            "seen": [obj.concept for obj in seen], "objects": [obj.concept for obj in video_objects(video)],
+            "plans": ["; ".join(action.text for action in c.plan) for c in shown], "accepted": chosen is not None,
+            "imagined_read": [board_text(c.final.board) for c in shown],
+            "initial": frame, "imagined": [c.keyframes[-1] for c in shown],
+            "pybullet": execution.keyframes[-1] if execution is not None and execution.keyframes is not None else None}
+
+
 def _spell_scene(planner, reader, imagine, world, video: dict, frame, k: int, checks: tuple[int, ...],
-                 sample_seed: int) -> dict:
-    """One test scene through the loop -> what it adds to each count (`_add`)."""
+                 sample_seed: int, pictures: bool = False) -> dict:
+    """One test scene through the loop -> what it adds to each count (`_add`), and with `pictures` the
+    scene as the failure page shows it if the largest check lost it (under "failure")."""
     ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
     successes = dict.fromkeys(ways, 0)
     acted = {way: 0 for way in ways if not way.startswith("any_valid")}  # any_valid is decided, never executed
@@ -79,6 +101,8 @@ def _spell_scene(planner, reader, imagine, world, video: dict, frame, k: int, ch
         among: list[Candidate] = [of_plan[tuple(p)] for p in distinct_plans(first_n)[0]]
         chosen = best_accepted(among)
         imagined_spelled = execute(among[chosen].plan if chosen is not None else None, f"imagined_k{n}")
+        if n == max(checks):
+            weighed = among, chosen, imagined_spelled
         rescued[n] += imagined_spelled and not free_spelled
         if free_spelled and not imagined_spelled:
             lost[n].append({"video_id": video["video_id"], "word": word, "sample_seed": sample_seed,
@@ -92,9 +116,12 @@ def _spell_scene(planner, reader, imagine, world, video: dict, frame, k: int, ch
             fidelity["plans"] += 1
             fidelity["board"] += tuple(imagined) == execution.board
             fidelity["word"] += board_word(list(imagined)) == board_word(list(execution.board))
+    failure = None
+    if pictures and not weighed[2]:
+        failure = _lost_scene(world, scene, video, frame, seen, *weighed[:2], by_color, sample_seed)
     return {"successes": successes, "acted": acted, "fidelity": fidelity, "unparsed": unparsed,
             "duplicates": duplicates, "distinct": len(distinct), "seen_exact": int(seen_right),
-            "rescued": rescued, "lost": lost}
+            "rescued": rescued, "lost": lost, "failure": failure}
 
 
 def _add(total: dict, scene: dict) -> dict:
@@ -115,14 +142,20 @@ def paired_tests(outcomes: dict[str, list[int]], checks: tuple[int, ...]) -> dic
 
 
 def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
-                      checks: tuple[int, ...], seed: int, advance=lambda n=1: None, workers: int = 1) -> dict:
-    """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json. Test scene i
+                      checks: tuple[int, ...], seed: int, advance=lambda n=1: None, workers: int = 1,
+                      lost: list | None = None) -> dict:
+    """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json; into `lost`, when
+    given, each scene the largest check did not spell, pictured (seepp.evaluation.failures). Test scene i
     samples its plans (and imagines) from seed + i, so `workers` (seepp.core.workers) changes no count."""
     if not test_videos:
         raise SeeppError("spell: the split has no test scenes to spell")
     ways = ["free_plan"] + [f"{way}_k{n}" for n in checks for way in ("symbolic", "imagined", "any_valid")]
     scenes = map_forked(lambda i: _spell_scene(planner, reader, imagine, world, test_videos[i], initial_frames[i],
-                                               k, checks, seed + i), len(test_videos), workers, advance)
+                                               k, checks, seed + i, lost is not None), len(test_videos), workers,
+                        advance)
+    failures = [scene.pop("failure") for scene in scenes]
+    if lost is not None:
+        lost.extend(failure for failure in failures if failure is not None)
     total = {}
     for scene in scenes:
         _add(total, scene)

@@ -41,14 +41,24 @@ TRAIN_METRICS = Path("metrics/train.json")
 TRAIN_LOSS_PLOT = Path("metrics/train_loss.json")
 RESUME_DIR = Path("checkpoints/video")  # outside DVC's outs, which it empties before a run
 
+# every trained model's per-step curve, for dvc plots (what each stage logged to MLflow at each step)
+CURVES_DIR = Path("metrics/curves")
+
+
+def curve_file(stage: str) -> Path:
+    return CURVES_DIR / f"{stage}.json"
+
+
 # evaluate
 VIDEO_METRICS = Path("metrics/video.json")
 VIDEO_PER_VIDEO = Path("metrics/video_per_video.json")  # each test video's final-board reading: paired comparisons
 KEYFRAME_PLOT = Path("metrics/video_keyframes.json")
 SHOWCASE_DIR = Path("reports/showcase")  # every run imagines the same few test videos (seepp.evaluation.showcase)
+WORST_BOARDS_DIR = Path("reports/worst_boards")  # the imagined final boards the judge reads worst (seepp.evaluation.failures)
 
 # spell
 SPELL_METRICS = Path("metrics/spell.json")
+LOST_SCENES_DIR = Path("reports/lost_scenes")  # the test scenes the loop did not spell, pictured
 
 # report
 TABLES = Path("metrics/tables.md")
@@ -57,5 +67,6 @@ KEYFRAME_FIGURE = "fig5_keyframe_accuracy.png"
 QUALITATIVE_FIGURE = "fig3_qualitative.png"
 SEEN_UNSEEN_FIGURE = "fig4_seen_unseen.png"
 GALLERY = "gallery.html"
+FAILURES_PAGE = "failures.html"  # the lost loop scenes and the worst imagined boards (seepp.report.failures)
 GALLERY_IMAGES = "gallery"  # beside the page: the showcase PNGs of runs that are only in git (gitignored)
 RUNS_DIR = Path("reports/runs")  # runs `seepp ablate` saved, one folder each

@@ -22,6 +22,7 @@ import numpy as np
 from seepp.core.grammar import N_KEYFRAMES, N_SLOTS, GrammarError, execute_plan, parse_action
 from seepp.core.workers import map_forked
 from seepp.data.manifest import video_objects
+from seepp.evaluation.failures import worst_boards
 from seepp.evaluation.image_metrics import ColorVideoVdp, Lpips, mse, psnr, ssim
 from seepp.evaluation.plan_scores import board_counts, final_percentages, planned_boards
 from seepp.evaluation.tally import ReadingTally
@@ -129,15 +130,13 @@ def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, 
     keyframes = [k * predictor.steps_per_action for k in range(N_KEYFRAMES)]
     truth_plan = [parse_action(text) for text in video["plan"]]
     ceiling = {"by_ocr": _ceiling(reader, truth[keyframes[-1]], truth_plan)}
-    if judge is not None:
-        ceiling["by_judge"] = _ceiling(judge, truth[keyframes[-1]], truth_plan)
+    ceiling |= {"by_judge": _ceiling(judge, truth[keyframes[-1]], truth_plan)} if judge is not None else {}
     imagined = imagine(predictor, truth[0], video["task"], truth_plan, n_samples, sample_seed)
     # Same plan, same seed: the same frames. The feeds mostly write one plan (a valid free greedy plan is
     # the constrained one), so each distinct plan is imagined once.
     imagined_along = {tuple(truth_plan): imagined}
     read_along, judged_along = {}, {}  # the readers' readings of each plan's imagined keyframes: the feeds' plans mostly agree
-    # a plan depends on the objects as a set (the prompt lists them sorted): the OCR's inventory, when
-    # right, plans as the true objects do
+    # a plan depends on the objects as a set (the prompt lists them sorted): a right OCR inventory plans as the truth
     plans_for = {}
     scores = frame_scores(imagined, truth, lpips)
     per_video = {**{name: values.mean(1) for name, values in scores.items()},
@@ -175,20 +174,34 @@ def _evaluate_video(predictor, reader, planner, video: dict, truth: np.ndarray, 
     if headline_plan is not None or not predictor.needs_plan:
         copy_tally.add(read_samples(reader, copy, keyframes), headline_plan, video["word"],
                        read_samples(judge, copy, keyframes) if judge else None)
+    final = _final_board(video, truth, keyframes[-1], headline_plan or (None if predictor.needs_plan else truth_plan),
+                         imagined_along, judged_along if judge else read_along)
     sample = None
     if keep_sample:
         planned = [a.text for a in headline_plan] if headline_plan else None
         sample = {"video_id": video["video_id"], "task": video["task"], "truth": truth,
                   "imagined": imagined[0], "true_plan": video["plan"], "plan": planned}
     return {"scores": scores, "per_video": per_video, "copy_per_video": copy_per_video, "feeds": feeds,
-            "copy_tally": copy_tally, "sample": sample, "ceiling": ceiling}
+            "copy_tally": copy_tally, "sample": sample, "ceiling": ceiling, "final": final}
+
+
+def _final_board(video: dict, truth: np.ndarray, last: int, actions: list | None, imagined_along: dict,
+                 read_along: dict) -> dict:
+    """Sample 0's imagined final board (frame `last`) along the headline plan and its reading: the failure page's."""
+    plan = tuple(actions) if actions else None
+    final = {"truth": truth[last], "imagined": None, "read": None, "task": video["task"],
+             "plan": [a.text for a in plan] if plan else None}
+    if plan in read_along:
+        final["imagined"], final["read"] = imagined_along[plan][0][last], read_along[plan][0][-1].to_json()
+    return final
 
 
 def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, n_samples: int, seed: int,
                    lpips: Lpips | None, advance=lambda n=1: None, workers: int = 1,
-                   judge=None) -> tuple[dict, list[dict], list[dict]]:
-    """-> (metrics, per-keyframe curve rows, a few samples for GIFs). Test video i imagines from seed + i, so
-    `workers` (seepp.core.workers) changes no score."""
+                   judge=None, worst: list | None = None) -> tuple[dict, list[dict], list[dict]]:
+    """-> (metrics, per-keyframe curve rows, a few samples for GIFs); into `worst`, when given, the imagined
+    final boards read worst (seepp.evaluation.failures). Test video i imagines from seed + i, so `workers`
+    (seepp.core.workers) changes no score."""
     data = read_sequences(frames, test_videos, predictor.mode)
     vdp = ColorVideoVdp(frames_per_second=2 if predictor.mode == "keyframe" else 2 * predictor.steps_per_action)
     results = map_forked(lambda i: _evaluate_video(
@@ -238,7 +251,15 @@ def evaluate_model(predictor, reader, planner, test_videos: list[dict], frames, 
         "per_video": [{"video_id": video["video_id"], **r["feeds"][HEADLINE_FEED].per_video()}
                       for video, r in zip(test_videos, results)],
     }
+    if worst is not None:
+        worst.extend(_worst(test_videos, results, metrics["per_video"], "judge" if judge is not None else "ocr"))
     return metrics, curve, samples
+
+
+def _worst(test_videos: list[dict], results: list[dict], per_video: list[dict], reader: str) -> list[dict]:
+    finals = [{"video_id": video["video_id"], "word": video["word"], **r["final"], **row.get(reader, {"hits": 0, "slots": 0})}
+              for video, r, row in zip(test_videos, results, per_video)]
+    return worst_boards(finals)
 
 
 def _readers(results: list[dict], judged: bool) -> dict:

@@ -33,7 +33,7 @@ for (const box of boxes) box.addEventListener('change', apply);
 </script>"""
 
 
-def _board_text(reading: dict) -> str:
+def board_text(reading: dict) -> str:
     """An OCR reading's board as `red M, blue A, -, green E` (`-`: read empty)."""
     return ", ".join("-" if slot is None else f"{slot['color']} {slot['letter']}" for slot in reading["board"])
 
@@ -67,7 +67,7 @@ def _card(run: Run, entry: dict, page: Path, trained) -> str:
     read = entry.get("final_board_read")  # absent in showcases written before the OCR's reading was kept
     if read:  # its ground truth's reading is the task's, shown once above
         caption += ("<br>the OCR reads the final board: " + "; ".join(
-            f"{html.escape(name)}: <code>{html.escape(_board_text(read[key]))}</code>"
+            f"{html.escape(name)}: <code>{html.escape(board_text(read[key]))}</code>"
             for name, key in list(zip(GALLERY_ROWS, read))[1:]))
     rows = "".join(f"<span>{name}</span>" for name in GALLERY_ROWS[1:])
     model, split, _ = run.key
@@ -111,7 +111,7 @@ def gallery_html(runs: list[Run], page: Path, trained: dict[str, frozenset[str]]
                  for entry in run.showcase["videos"] if entry["video_id"] == video_id]
         first = next(run for run in distinct if any(v["video_id"] == video_id for v in run.showcase["videos"]))
         read = next(v for v in first.showcase["videos"] if v["video_id"] == video_id).get("final_board_read")
-        truth_read = (f"<p>the OCR reads its final board: <code>{html.escape(_board_text(next(iter(read.values()))))}"
+        truth_read = (f"<p>the OCR reads its final board: <code>{html.escape(board_text(next(iter(read.values()))))}"
                       "</code></p>" if read else "")
         parts.append(f'<section id="{video_id}"><h2>{html.escape(video["task"])} <small>({video_id}, a test video '
                      f"of the {video['test_of']} split)</small></h2><p>Ground-truth plan:</p><ol>"

@@ -11,14 +11,17 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from seepp.core.paths import GALLERY, GALLERY_IMAGES, KEYFRAME_FIGURE, QUALITATIVE_FIGURE, SEEN_UNSEEN_FIGURE
+from seepp.core.paths import (FAILURES_PAGE, GALLERY, GALLERY_IMAGES, KEYFRAME_FIGURE, QUALITATIVE_FIGURE,
+                              SEEN_UNSEEN_FIGURE)
 from seepp.report.figures import QUALITATIVE, SEEN_UNSEEN, keyframe_figure, showcase_figure, training_videos
+from seepp.report.failures import failures_html
 from seepp.report.gallery import gallery_html
 from seepp.report.runs import Run, distinct_runs, file_reader, gather_runs, read_json
 from seepp.report.tables import tables_markdown
 
 def write_report(root, out, figures_dir) -> list[Run]:
-    """metrics/tables.md, the figures and the gallery from every evaluated run; returns the runs it found."""
+    """metrics/tables.md, the figures and the gallery from every evaluated run, and this workspace's failure
+    page; returns the runs it found."""
     runs = gather_runs(root)
     planners = [planner for planner in (run.json("metrics/planner.json") for run in distinct_runs(runs)) if planner]
     workspace = read_json(file_reader(Path(root)), "metrics/planner.json")
@@ -34,4 +37,5 @@ def write_report(root, out, figures_dir) -> list[Run]:
     showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE,
                     trained)
     (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY, trained))
+    (figures_dir / FAILURES_PAGE).write_text(failures_html(Path(root), figures_dir / FAILURES_PAGE))
     return runs
