@@ -237,22 +237,30 @@ def docs(check: bool = typer.Option(False, "--check", help="only say which docum
 def pull():
     """Fetch the default run's trained models (planner, OCR, judge, text encoder, video model: about 31 MB)
     from remote/, the DVC remote kept in the repository, into models/, each file's md5 checked by DVC against
-    dvc.lock: a fresh clone plans, imagines and spells in minutes, without an hour of training."""
+    dvc.lock: a fresh clone plans, imagines and spells in minutes, without an hour of training. The MLflow runs
+    that trained them come too (remote/runs.json.gz), into this clone's store, the models registered."""
     from seepp.experiments.bundle import pull as pull_models
+    from seepp.experiments.bundled_runs import import_runs
 
     stages = pull_models(Path.cwd())
     typer.echo(f"models/ holds the outputs of {', '.join(stages)} as dvc.lock names them")
+    imported = import_runs(Path.cwd())
+    if imported:
+        typer.echo(f"MLflow: the {imported} runs that made them, the models registered (`seepp ui`)")
 
 
 @app.command(short_help="Write the workspace's models into remote/ (then commit it).",
              epilog=example("seepp bundle && git add remote dvc.lock"))
 def bundle():
     """After a retraining on the default profile: push the models dvc.lock names to remote/ and remove the
-    objects there it no longer names, so the bundle holds one run's models. Commit remote/ with dvc.lock."""
+    objects there it no longer names, so the bundle holds one run's models; beside them, the MLflow runs that
+    made them (remote/runs.json.gz). Commit remote/ with dvc.lock."""
     from seepp.experiments.bundle import bundle as bundle_models
+    from seepp.experiments.bundled_runs import RUNS_FILE, export_runs
 
     done = bundle_models(Path.cwd())
     typer.echo(f"remote/: {done['objects']} objects for {', '.join(done['stages'])}; {done['removed']} removed")
+    typer.echo(f"{RUNS_FILE}: the {export_runs(Path.cwd())} MLflow runs that made them (with `seepp pull`, they travel)")
 
 
 @app.command(short_help="Each stage's code deps in dvc.yaml against its imports.",
