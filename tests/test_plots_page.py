@@ -126,7 +126,9 @@ def test_dvc_plots_diff_tells_the_revisions_apart_in_the_lines_and_the_legend(tm
     assert written.returncode == 0 and diff.returncode == 0, written.stderr + diff.stderr
     specs = {name: plots[0]["content"] for name, plots in json.loads(diff.stdout)["data"].items()
              if plots[0]["type"] == "vega"}
-    assert specs.keys() == {"ocr_blur", "train_loss", "video_keyframes"}
+    assert set(specs) == {"ocr_blur", "train_loss", "video_keyframes", "planner_curve", "ocr_curve", "judge_curve",
+                          "text_encoder_curve", "video_curve"}
+    specs = {name: specs[name] for name in ("ocr_blur", "train_loss", "video_keyframes")}  # the three changed
 
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
