@@ -170,7 +170,7 @@ def test_a_profile_is_a_name_from_profiles(name):
     result = seepp("repro", "--profile", name)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
-    assert line.startswith(f"error: no profile {name!r}") and "(ci, paper)" in line
+    assert line.startswith(f"error: no profile {name!r}") and "(ci, paper, quick)" in line
 
 
 @pytest.mark.parametrize("args, fragment", [
