@@ -1,7 +1,7 @@
-# A working system in about 20 minutes on 2 cores: `seepp repro --profile quick`. A fifth of the
+# The whole pipeline in 18 minutes on 2 cores: `seepp repro --profile quick`. A fifth of the
 # default's videos at 64 px, the same models at their default sizes and epochs (the glyph CLIP for
 # fewer steps), so its planner, OCR and ecsm_copy are the default's trained on less. What it reaches,
-# measured: docs/results.md ("The quick profile").
+# measured (its ecsm_copy does not yet imagine legible boards): docs/results.md ("The quick profile").
 data:
   n_videos: 1000
   n_words: 700
