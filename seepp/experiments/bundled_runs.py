@@ -100,7 +100,9 @@ def import_runs(root: Path) -> int:
     bundle = hashlib.sha256(packed).hexdigest()[:16]
     client = _client()
     experiment = client.get_experiment_by_name(EXPERIMENT)
-    if experiment and client.search_runs([experiment.experiment_id], f"tags.`seepp.bundle` = '{bundle}'", max_results=1):
+    # imported already: a pull of this bundle that finished (one stopped half-way is imported again)
+    done = f"tags.`seepp.bundle` = '{bundle}' and tags.stage = 'pull' and attributes.status = 'FINISHED'"
+    if experiment and client.search_runs([experiment.experiment_id], done, max_results=1):
         return 0
     records = json.loads(gzip.decompress(packed))["runs"]
     with tracked_run("pull", {"bundle": bundle}) as pulling:
