@@ -145,6 +145,19 @@ def test_imagining_nothing_accepts_nothing_and_acts_on_nothing(scene_world):
     assert result.outcome is None and not acted
 
 
+def test_a_plan_of_too_few_or_too_many_actions_counts_as_unparsed_and_is_never_imagined(scene_world):
+    """A weakly trained planner may stop after three actions (found in the quick profile's loop, where imagining
+    such a plan beside the others crashed): it is no plan for the word, so it is counted with the unparsed."""
+    world, scene, frame = scene_world
+    reader = TruthReader()
+    reader.tell(frame, Reading([None] * N_SLOTS, [p.obj for p in scene.placements]))
+    right = _plans(scene)[0]
+    result = spell(scene.word, frame, reader, Plans([right[:3], right, right + right[:1]]),
+                   _truth_imaginer(world, scene, reader), k=3, act=act_in(world, scene))
+    assert result.unparsed == 2 and [c.plan for c in result.candidates] == [right]
+    assert result.chosen == 0 and result.success
+
+
 def test_a_plan_naming_an_absent_object_is_not_executed(scene_world):
     world, scene, frame = scene_world
     wrong_color = _plans(scene)[2]

@@ -179,5 +179,5 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
         "plans": {"distinct_per_video": round(total["distinct"] / max(n_videos, 1), 3), "unparsed": total["unparsed"],
                   "duplicates": total["duplicates"],
                   "how": "of the k plans per test scene: distinct parsed ones (each imagined once), ones that did not "
-                         "parse, repeats of an earlier one"},
+                         "parse (or are not one action per letter), repeats of an earlier one"},
     }

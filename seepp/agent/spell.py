@@ -72,7 +72,7 @@ class Spelling:
     candidates: list[Candidate]
     chosen: int | None  # index into candidates
     outcome: Execution | None = None  # None: no plan accepted, or no scene to act in
-    unparsed: int = 0  # sampled plans that did not parse
+    unparsed: int = 0  # sampled plans that did not parse (or are not one action per letter)
     duplicates: int = 0  # sampled plans equal to one already considered
 
     @property
@@ -94,11 +94,12 @@ class Spelling:
 
 
 def sampled_plans(planner, word: str, seen: list[Obj], k: int, seed: int) -> list[list[Action] | None]:
-    """The greedy free plan, then k - 1 sampled ones, in that order (None: did not parse)."""
+    """The greedy free plan, then k - 1 sampled ones, in that order (None: did not parse, or not one action
+    per letter of the word: a plan that stops early or runs on is imagined by no model and spells nothing)."""
     plans = planner.plan(word, seen, 1, seed, constrained=False)
     if k > 1:
         plans += planner.plan(word, seen, k - 1, seed, constrained=False)
-    return plans
+    return [plan if plan is not None and len(plan) == len(word) else None for plan in plans]
 
 
 def distinct_plans(plans: list[list[Action] | None]) -> tuple[list[list[Action]], int, int]:
