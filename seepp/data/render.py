@@ -93,14 +93,15 @@ def plan_videos(data: DataParams) -> list[VideoJob]:
 
 
 def render_video(world: World, job: VideoJob, data: DataParams, render: RenderParams,
-                 dense: bool | None = None) -> tuple[Episode, int]:
+                 dense: bool | None = None, sample=sample_scene) -> tuple[Episode, int]:
     """The episode for `job` and how many sampled episodes failed the final check first;
-    every frame when `dense` (default: render.dense), else the 5 keyframes."""
+    every frame when `dense` (default: render.dense), else the 5 keyframes. `sample` draws the scene
+    (seepp.sim.scene.sample_scene's arguments: the robustness suite's samplers turn the board)."""
     dense = render.dense if dense is None else dense
     for attempt in range(MAX_ATTEMPTS):
         rng = np.random.default_rng([data.seed, *job.stream, job.index, attempt])
         hidden = frozenset() if job.any_distractor else frozenset(data.unseen_letters)
-        scene = sample_scene(job.word, data.colors, hidden, rng)
+        scene = sample(job.word, data.colors, hidden, rng)
         actions = plan_actions(scene.word_objects, sample_order(rng))
         try:
             return run_episode(world, scene, actions, render.frames_per_action, dense), attempt

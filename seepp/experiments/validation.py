@@ -62,38 +62,6 @@ def constants_set(sets: dict[str, float]):
             setattr(module, name, value)
 
 
-def _video_counts(predictor, planner, reader, judge, video: dict, truth, samples: int, seed: int) -> dict:
-    """One validation video, truth [T, H, W, 3]: the final board of each sample imagined along the headline's
-    plan (the constrained planner, given the scene's true objects, as `evaluate` plans it), read by the judge
-    and the OCR against that plan's board; the judge on the true final board against the true plan's."""
-    from seepp.core.grammar import N_SLOTS, GrammarError, execute_plan, parse_action
-    from seepp.data.manifest import video_objects
-    from seepp.evaluation.plan_scores import board_counts
-    from seepp.video.imagine import imagine
-
-    true_plan = [parse_action(text) for text in video["plan"]]
-    counts = {"ceiling": board_counts(execute_plan(true_plan), judge.read(truth[-1:])[0].board),
-              "judge": {"both": 0, "slots": 0}, "ocr": {"both": 0, "slots": 0}}
-    plan = true_plan
-    if predictor.needs_plan:
-        (plan,) = planner.plan(video["word"], video_objects(video), constrained=True)
-    try:
-        board = execute_plan(plan) if plan is not None else None
-    except GrammarError:  # e.g. a letter placed twice
-        board = None
-    if board is None:  # no plan to score (unparsed or unexecutable): every sample's slots count as missed
-        for name in ("judge", "ocr"):
-            counts[name]["slots"] += N_SLOTS * samples
-        return counts
-    imagined = imagine(predictor, truth[0], video["task"], plan, samples, seed)  # [S, T, H, W, 3]
-    for name, reading in (("judge", judge), ("ocr", reader)):
-        for read in reading.read(imagined[:, -1]):
-            got = board_counts(board, read.board)
-            counts[name]["both"] += got["both"]
-            counts[name]["slots"] += got["slots"]
-    return counts
-
-
 def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, videos: int | None, samples: int,
              sets: dict[str, float], workers: int, show_progress: bool = False, split: str | None = None) -> dict:
     """The first `videos` (all: None) of the validation side of `split` (default: the model's), each imagined from seed + its index as
@@ -104,6 +72,7 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
     from seepp.core.progress import progress_bar
     from seepp.core.workers import map_forked
     from seepp.data.sides import side_videos, validation_side
+    from seepp.evaluation.board_reading import final_board_reading
     from seepp.ocr.model import OcrReader
     from seepp.planner.decoding import Planner
     from seepp.video.data import read_sequences
@@ -119,7 +88,7 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
     reader, judge = OcrReader(reader_dir), OcrReader(judge_dir, stage="judge")
     data = read_sequences(frames, chosen, "keyframe")
     with constants_set(sets), progress_bar(f"validate {predictor.kind}", len(chosen), show_progress) as advance:
-        per_video = map_forked(lambda i: _video_counts(predictor, planner, reader, judge, chosen[i],
+        per_video = map_forked(lambda i: final_board_reading(predictor, planner, reader, judge, chosen[i],
                                                        data.frames[i].permute(0, 2, 3, 1).numpy(), samples,
                                                        params.seed + i), len(chosen), workers, advance)
 
@@ -131,6 +100,6 @@ def validate(params, sides_dir, video_dir, planner_dir, reader_dir, judge_dir, v
               if counts["judge"]["both"] < counts["judge"]["slots"]]
     return {"model": predictor.kind, "side": side, "videos": len(chosen), "samples": samples, "set": sets,
             "judge_final_board": share("judge"), "ocr_final_board": share("ocr"),
-            "judge_ceiling": share("ceiling"), "judge_missed": missed,
+            "judge_ceiling": share("judge_ceiling"), "judge_missed": missed,
             "judge_hits_per_video": {video["video_id"]: counts["judge"]["both"]  # for paired tests between runs
                                      for video, counts in zip(chosen, per_video)}}
