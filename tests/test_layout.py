@@ -135,7 +135,9 @@ def test_the_planner_trains_without_the_simulator():
 
 
 def test_the_readme_layout_table_says_what_each_layer_re_runs():
-    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    from seepp.experiments.deps import pipeline_stages, pipelines
+
+    stages = {name: stage for pipeline in pipelines(ROOT) for name, stage in pipeline_stages(ROOT, pipeline).items()}
     rows = [line.split(" | ") for line in (ROOT / "README.md").read_text().splitlines()
             if line.startswith("| `") and line.split(" | ")[0].endswith("/`")]
     assert [row[0].strip("|` /") for row in rows] == [folder for layer in LAYERS for folder in layer]

@@ -4,7 +4,7 @@ A thin layer: each command checks its arguments, then calls the library below. T
 register their commands on the one app (`seepp.cli.app`) when imported here.
 """
 
-from seepp.cli import bench, data, pipeline, runs, spell, use  # noqa: F401 (they register the commands)
+from seepp.cli import bench, data, pipeline, robust, runs, spell, use  # noqa: F401 (they register the commands)
 from seepp.cli.app import app
 from seepp.core.errors import run_or_exit
 

@@ -58,9 +58,19 @@ def closure(root: Path, script: Path) -> set[Path]:
     return seen
 
 
-def pipeline_stages(root: Path) -> dict[str, dict]:
-    """dvc.yaml's stages by name, in pipeline order."""
-    return yaml.safe_load((root / "dvc.yaml").read_text())["stages"] or {}
+PIPELINE = "dvc.yaml"  # the default `dvc repro`
+# Pipelines run by name only (`dvc repro robustness/dvc.yaml`), their paths the repository's (wdir ..)
+OWN_PIPELINES = ("robustness/dvc.yaml",)
+
+
+def pipeline_stages(root: Path, pipeline: str = PIPELINE) -> dict[str, dict]:
+    """A pipeline file's stages by name, in pipeline order."""
+    return yaml.safe_load((root / pipeline).read_text())["stages"] or {}
+
+
+def pipelines(root: Path) -> list[str]:
+    """The pipeline files whose code deps are kept: dvc.yaml, and those of OWN_PIPELINES present."""
+    return [PIPELINE, *(p for p in OWN_PIPELINES if (root / p).is_file())]
 
 
 OUTPUT_KINDS = ("outs", "metrics", "plots")  # every way dvc.yaml names what a stage writes
@@ -84,22 +94,26 @@ def code_deps(root: Path, stage: dict) -> list[str]:
 
 
 def mismatches(root: Path) -> dict[str, tuple[list[str], list[str]]]:
-    """stage -> (code it imports that dvc.yaml leaves out, code dvc.yaml names that it does not import)."""
-    stages = pipeline_stages(root)
+    """stage -> (code it imports that its pipeline file leaves out, code named there that it does not import)."""
     wrong = {}
-    for name, stage in stages.items():
-        named = [d for d in stage.get("deps", []) if d.startswith(CODE_ROOTS)]
-        wanted = code_deps(root, stage)
-        if named != wanted:
-            wrong[name] = ([d for d in wanted if d not in named], [d for d in named if d not in wanted])
+    for pipeline in pipelines(root):
+        for name, stage in pipeline_stages(root, pipeline).items():
+            named = [d for d in stage.get("deps", []) if d.startswith(CODE_ROOTS)]
+            wanted = code_deps(root, stage)
+            if named != wanted:
+                wrong[name] = ([d for d in wanted if d not in named], [d for d in named if d not in wanted])
     return wrong
 
 
 def write_deps(root: Path) -> list[str]:
-    """Rewrite each stage's code deps in dvc.yaml from its imports (other deps and comments kept);
-    returns the stages changed."""
-    stages = pipeline_stages(root)
-    lines, out, stage, in_deps, changed = (root / "dvc.yaml").read_text().splitlines(), [], None, False, []
+    """Rewrite each stage's code deps in every pipeline file from its imports (other deps and comments
+    kept); returns the stages changed."""
+    return [stage for pipeline in pipelines(root) for stage in _write_deps(root, pipeline)]
+
+
+def _write_deps(root: Path, pipeline: str) -> list[str]:
+    stages = pipeline_stages(root, pipeline)
+    lines, out, stage, in_deps, changed = (root / pipeline).read_text().splitlines(), [], None, False, []
     for line in lines:
         if m := re.fullmatch(r"  (\w+):(?:\s+#.*)?", line):
             stage, in_deps = m.group(1), False
@@ -116,5 +130,5 @@ def write_deps(root: Path) -> list[str]:
         if in_deps and line.removeprefix("      - ").startswith(CODE_ROOTS):
             continue
         out.append(line)
-    (root / "dvc.yaml").write_text("\n".join(out) + "\n")
+    (root / pipeline).write_text("\n".join(out) + "\n")
     return changed

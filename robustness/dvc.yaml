@@ -1,0 +1,101 @@
+# The robustness suite: its own pipeline, so the default `dvc repro` (dvc.yaml) never runs it.
+# Run it by name: `dvc repro robustness/dvc.yaml` (robustness/params.yaml: its options).
+# Paths are the repository's (wdir ..): it reads the default run's models and writes beside its results.
+stages:
+  robustness:
+    wdir: ..
+    cmd: python -m stages.robustness
+    deps:
+      - stages/robustness.py
+      - seepp/agent/__init__.py
+      - seepp/agent/evaluate.py
+      - seepp/agent/spell.py
+      - seepp/core/__init__.py
+      - seepp/core/errors.py
+      - seepp/core/files.py
+      - seepp/core/grammar.py
+      - seepp/core/mlflow_models.py
+      - seepp/core/mlflow_store.py
+      - seepp/core/numbers.py
+      - seepp/core/options.py
+      - seepp/core/palette.py
+      - seepp/core/params.py
+      - seepp/core/paths.py
+      - seepp/core/plans.py
+      - seepp/core/policy.py
+      - seepp/core/progress.py
+      - seepp/core/registry.py
+      - seepp/core/stats.py
+      - seepp/core/tracking.py
+      - seepp/core/workers.py
+      - seepp/data/__init__.py
+      - seepp/data/frames.py
+      - seepp/data/keyframes.py
+      - seepp/data/manifest.py
+      - seepp/data/render.py
+      - seepp/data/schemas.py
+      - seepp/data/side_render.py
+      - seepp/data/sides.py
+      - seepp/data/words.py
+      - seepp/evaluation/__init__.py
+      - seepp/evaluation/board_reading.py
+      - seepp/evaluation/failures.py
+      - seepp/evaluation/plan_scores.py
+      - seepp/experiments/__init__.py
+      - seepp/experiments/robustness.py
+      - seepp/experiments/robustness_suite.py
+      - seepp/nn/__init__.py
+      - seepp/nn/crops.py
+      - seepp/nn/letter_pixels.py
+      - seepp/nn/training.py
+      - seepp/ocr/__init__.py
+      - seepp/ocr/model.py
+      - seepp/planner/__init__.py
+      - seepp/planner/decoding.py
+      - seepp/planner/gpt2.py
+      - seepp/planner/letters.py
+      - seepp/report/__init__.py
+      - seepp/report/robustness.py
+      - seepp/sim/__init__.py
+      - seepp/sim/camera.py
+      - seepp/sim/episode.py
+      - seepp/sim/execute.py
+      - seepp/sim/geometry.py
+      - seepp/sim/glyphs.py
+      - seepp/sim/scene.py
+      - seepp/sim/shifted.py
+      - seepp/sim/world.py
+      - seepp/text/__init__.py
+      - seepp/text/encoders.py
+      - seepp/text/glyph_clip.py
+      - seepp/video/__init__.py
+      - seepp/video/backbone.py
+      - seepp/video/concepts.py
+      - seepp/video/conditioning.py
+      - seepp/video/copy_model.py
+      - seepp/video/copy_parts.py
+      - seepp/video/data.py
+      - seepp/video/glyph_prior.py
+      - seepp/video/imagine.py
+      - seepp/video/lstm.py
+      - seepp/video/model.py
+      - seepp/video/scene_state.py
+      - models/planner
+      - models/ocr
+      - models/judge
+      - models/video
+    params:
+      - robustness/params.yaml:
+      - params.yaml:
+          - seed
+          - model
+          - split
+          - data
+          - render
+    outs:  # outs, not metrics: `dvc metrics show` stays the default run's one-line headline
+      - metrics/robustness.json:
+          cache: false
+      - metrics/robustness.about.json:
+          cache: false
+      - reports/robustness:
+          cache: false

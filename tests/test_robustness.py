@@ -1,0 +1,185 @@
+"""The robustness suite: its shifted worlds render what they say (and the empty shift renders the training
+world to the bit), its scenes are fresh, its words are what their axis names, its drops are computed as
+documented, and the whole suite runs on tiny trained models, every scene counted."""
+
+import json
+import subprocess
+import sys
+from collections import Counter
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from seepp.core.params import check_params
+from seepp.data.render import VideoJob, render_video
+from seepp.experiments.robustness import AXES, CONTROL, FONTS, STREAM, condition_words, conditions, render_condition
+from seepp.experiments.robustness_suite import (Models, RobustnessOptions, options_text, read_options,
+                                                relative_drop, run_suite)
+from seepp.sim.shifted import Look, ShiftedWorld, shifted_scene
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _episode(world, params, look=Look(), index=3):
+    data, render = check_params(params).data, replace(check_params(params).render, image_size=64)
+    return render_video(world, VideoJob(index, "QUIZ", stream=(STREAM,), prefix="t"), data, render, dense=False,
+                        sample=shifted_scene(look))[0]
+
+
+def test_the_empty_look_renders_the_training_world_to_the_bit(default_params, world):
+    shifted = ShiftedWorld(64, Look())
+    try:
+        one, other = _episode(world, default_params), _episode(shifted, default_params)
+    finally:
+        shifted.close()
+    for a, b in zip(one.frames, other.frames):
+        assert (a.image == b.image).all() and a.board == b.board
+
+
+@pytest.mark.parametrize("axis", [a for a, s in AXES.items() if s["mild"].words == "test"])
+def test_each_look_axis_changes_the_pixels_but_not_what_pybullet_does(default_params, world, axis):
+    """The same job in the training world and in each of the axis's looks: other frames, the same word spelled
+    (the board check passes: every episode of the suite spells its word in pybullet)."""
+    plain = _episode(world, default_params)
+    for strength in ("mild", "strong"):
+        for look in AXES[axis][strength].looks:
+            shifted = ShiftedWorld(64, look)
+            try:
+                episode = _episode(shifted, default_params, look)
+            finally:
+                shifted.close()
+            assert not (episode.frames[0].image == plain.frames[0].image).all(), (axis, look)
+            assert [o.letter if o else None for o in episode.frames[-1].board] == list("QUIZ")
+            if not look.board_turn:  # the board keeps its pose, the letters theirs: only the pixels moved
+                assert episode.scene == plain.scene
+
+
+def test_the_board_turns_past_the_training_range_and_the_letters_make_room(default_params, world):
+    from seepp.sim.scene import BOARD_JITTER, board_footprint, footprint
+
+    for turn in (10, -25):
+        scene = _episode(world, default_params, Look(board_turn=turn)).scene
+        past = abs(scene.board.yaw - np.pi / 2) - BOARD_JITTER[2]
+        assert past == pytest.approx(np.radians(abs(turn))) and np.sign(scene.board.yaw - np.pi / 2) == np.sign(turn)
+        assert not any(footprint(p.obj, p.pose).intersects(board_footprint(scene.board)) for p in scene.placements)
+
+
+def test_the_suite_fonts_are_seen_by_no_model_and_no_reader():
+    from seepp.text.glyph_clip import HELD_OUT_FONTS, TRAIN_FONTS
+    from seepp.video.glyph_prior import SCENE_FONT
+
+    seen = {*TRAIN_FONTS, *HELD_OUT_FONTS, SCENE_FONT}
+    assert not set(FONTS.values()) & seen
+    fonts_named = [p for p in (REPO / "seepp").rglob("*.py") if any(f in p.read_text() for f in FONTS.values())]
+    assert [p.name for p in fonts_named] == ["robustness.py"]  # no augmentation, now or later, draws them
+
+
+def test_the_word_axes_spell_what_they_say_and_every_condition_draws_its_own_scenes(default_params):
+    data, split = check_params(default_params).data, check_params(default_params).split
+    for strength, count in (("mild", 3), ("strong", 4)):
+        words = condition_words(AXES["repeats"][strength], data, split, 30)
+        assert all(max(Counter(w).values()) == count for w in words)
+    from seepp.experiments.robustness import split_words
+
+    train, test = split_words(data, split)
+    seen = Counter(ch for w in train for ch in w)
+    rare = sorted(seen, key=lambda ch: (seen[ch], ch))[:6]
+    for strength, count in (("mild", 3), ("strong", 4)):
+        words = condition_words(AXES["rare_letters"][strength], data, split, 30)
+        assert all(sum(ch in rare for ch in w) >= count for w in words)
+    assert set(condition_words(CONTROL, data, split, 50)) <= set(test)
+    everything = conditions(tuple(AXES))
+    assert len({c.name for c in everything}) == len(everything) == 1 + 2 * len(AXES)
+
+
+def test_a_drop_is_relative_to_the_control_with_an_interval():
+    control, shifted = np.ones(100), np.array([1.0] * 80 + [0.0] * 20)
+    drop = relative_drop(control, shifted, "mild")
+    assert drop["percent"] == 20.0 and drop["meets"] is False and drop["target"] == 10.0
+    assert drop["interval"][0] < 20 < drop["interval"][1]
+    slots = relative_drop(np.array([[4, 4], [4, 4]], float), np.array([[3, 4], [4, 4]], float), "strong")
+    assert slots["percent"] == 12.5 and slots["meets"] is True  # a ratio of the slots summed over scenes
+
+
+def test_the_options_file_is_the_defaults_and_is_checked(tmp_path):
+    assert (REPO / "robustness" / "params.yaml").read_text() == options_text()
+    assert read_options(REPO / "robustness" / "params.yaml") == RobustnessOptions()
+    bad = tmp_path / "o.yaml"
+    bad.write_text("scenes: 0\n")
+    from seepp.core.errors import SeeppError
+
+    with pytest.raises(SeeppError, match="scenes"):
+        read_options(bad)
+    with pytest.raises(SeeppError, match="check must be at most k"):
+        read_options(REPO / "robustness" / "params.yaml", k=2, check=4)
+    pipeline = yaml.safe_load((REPO / "robustness" / "dvc.yaml").read_text())["stages"]["robustness"]
+    assert pipeline["wdir"] == ".." and "robustness" not in yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+
+
+@pytest.mark.slow
+def test_the_suite_runs_on_tiny_trained_models_every_scene_counted(ci_dataset, ci_params, tiny_ocr, tmp_path):
+    from seepp.agent.spell import predictor_imagine
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.data.splits import train_test
+    from seepp.ocr.model import OcrReader
+    from seepp.planner.decoding import Planner
+    from seepp.planner.train import train_planner
+    from seepp.report.robustness import draw_figure, summary_lines
+    from seepp.video.conditioning import Conditioner
+    from seepp.video.data import read_sequences
+    from seepp.video.imagine import VideoPredictor
+    from seepp.video.train import train_video
+
+    params = check_params(ci_params)
+    train, _ = train_test(read_videos(ci_dataset).to_pylist(), "random")
+    train_planner(train, replace(params.planner, epochs=1), tmp_path / "planner", show_progress=False)
+    video = replace(check_params({**ci_params, "model": "csm"}).video, epochs=1)
+    train_video(video, read_sequences(read_frames(ci_dataset), train, "keyframe"), Conditioner.build("csm", train),
+                tmp_path / "video", show_progress=False, resume_dir=tmp_path / "resume")
+    predictor = VideoPredictor(tmp_path / "video")
+    reader = OcrReader(tiny_ocr["dir"])
+    models = Models(predictor, Planner(tmp_path / "planner"), reader, reader, predictor_imagine(predictor))
+    options = RobustnessOptions(scenes=2, axes=("font", "repeats"), k=2, check=2, lost_pictures=1)
+    from contextlib import contextmanager
+
+    @contextmanager
+    def quiet(label, total):
+        yield lambda n=1: None
+
+    metrics = run_suite(models, params.data, params.render, "random", options, 0, 2, quiet, tmp_path / "lost")
+    assert set(metrics["axes"]) == {"font", "repeats"} and metrics["control"]["scenes"] == 2
+    for row in [metrics["control"], *(r for s in metrics["axes"].values() for r in s.values())]:
+        assert row["loop"]["of"] == row["free_plan"]["of"] == row["inventory"]["of"] == 2
+        assert row["ocr_ceiling"]["of"] == row["board_by_judge"]["of"] == 8  # 4 slots of each scene, none dropped
+        assert row["board_where_readable"]["of"] <= 8
+    assert metrics["axes"]["repeats"]["strong"]["drop"]["loop"]["target"] == 25.0
+    for condition in ("control", "font-mild", "repeats-strong"):
+        lost = json.loads((tmp_path / "lost" / condition / "failures.json").read_text())["entries"]
+        assert len(lost) <= 1
+    draw_figure(metrics, tmp_path / "robustness.png")
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    lines = summary_lines(metrics)
+    assert len(lines) == 2 + 4 and max(map(len, lines)) <= 80
+    assert json.loads(json.dumps(metrics, allow_nan=False))  # no NaN reaches the metrics file
+
+
+def test_render_condition_writes_manifest_shaped_rows(default_params):
+    params = {**default_params, "render": {**default_params["render"], "image_size": 64}}
+    videos, frames = render_condition(AXES["light"]["strong"], check_params(params).data,
+                                      check_params(params).render, "random", 2)
+    assert [v["video_id"] for v in videos] == ["rlis00000", "rlis00001"] and frames.num_rows == 10
+    assert {v["split_random"] for v in videos} == {"light-strong"}
+
+
+@pytest.mark.parametrize("args, fragment", [(["--axis", "clutter"], "no such axis yet (8 / 12 objects"),
+                                            (["--strength", "hard"], "--strength must be one of mild, strong"),
+                                            (["--scenes", "0"], "--scenes must be at least 1")])
+def test_seepp_robust_refuses_bad_arguments_in_one_line(args, fragment):
+    result = subprocess.run([sys.executable, "-m", "seepp.cli", "robust", *args], capture_output=True, text=True,
+                            cwd=REPO, timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert fragment in line
