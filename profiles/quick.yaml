@@ -1,7 +1,9 @@
-# The whole pipeline in 18 minutes on 2 cores: `seepp repro --profile quick`. A fifth of the
-# default's videos at 64 px, the same models at their default sizes and epochs (the glyph CLIP for
-# fewer steps), so its planner, OCR and ecsm_copy are the default's trained on less. What it reaches,
-# measured (its ecsm_copy does not yet imagine legible boards): docs/results.md ("The quick profile").
+# The whole pipeline in about 20 minutes on 2 cores (23 measured): `seepp repro --profile quick`. A fifth
+# of the default's videos at 64 px, the same models at their default sizes; the minutes go to ecsm_copy's
+# epochs (4: its validation boards read 78.1 % by the judge, 48.8 % at the default's 2), taken from the
+# planner's epochs and the evaluation's z samples (the readers keep theirs: at 4 OCR epochs the loop's
+# inventory was read exactly on 5 % of test frames, 56 % at 8). What it reaches: docs/results.md
+# ("The quick profile").
 data:
   n_videos: 1000
   n_words: 700
@@ -11,12 +13,18 @@ sides:
   validation_videos: 40
   judge_videos: 500
   reader_videos: 120
+planner:
+  epochs: 4
+video:
+  copy:
+    epochs: 4
 text_encoder:
   glyph_clip:
     steps: 400
     pool_size: 8192
     eval_images: 780
 evaluate:
+  samples: 1
   showcase: 2
 spell:
   k: 4
