@@ -43,19 +43,19 @@ def _drop(row: dict, measure: str) -> str:
     drop = row["drop"][measure]
     if drop["percent"] is None:
         return "n/a"
-    interval = " [{:+.0f},{:+.0f}]".format(*drop["interval"]) if drop["interval"] else ""
-    return f"{drop['percent']:+.1f}{interval} {'ok' if drop['meets'] else 'over'}"
+    return f"{drop['percent']:+.1f} {'ok' if drop['meets'] else 'over'}"  # its interval: in the JSON
 
 
 def summary_lines(metrics: dict) -> list[str]:
-    """A plain table, 80 columns: each condition's loop success, board and OCR ceiling, the drops."""
-    lines = [f"{'condition':<20}{'loop':>6}{'free':>6}{'board':>7}{'ocr':>6}  loop drop %       board drop %"]
+    """A plain table in 80 columns: each condition's loop success, free plan, board and OCR ceiling (percent),
+    and the relative drops the targets bound, against each strength's target."""
+    lines = [f"{'condition':<21}{'loop':>6}{'free':>6}{'board':>7}{'ocr':>6}   {'loop drop':<14}board drop"]
     c = metrics["control"]
-    lines.append(f"{'control':<20}{c['loop']['percent']:>6}{c['free_plan']['percent']:>6}"
+    lines.append(f"{'control':<21}{c['loop']['percent']:>6}{c['free_plan']['percent']:>6}"
                  f"{c['board_where_readable']['percent']:>7}{c['ocr_ceiling']['percent']:>6}")
     for axis, strengths in metrics["axes"].items():
         for strength, row in strengths.items():
-            lines.append(f"{axis + ' ' + strength:<20}{row['loop']['percent']:>6}{row['free_plan']['percent']:>6}"
-                         f"{row['board_where_readable']['percent']:>7}{row['ocr_ceiling']['percent']:>6}  "
-                         f"{_drop(row, 'loop'):<18}{_drop(row, 'board_where_readable')}")
+            lines.append(f"{axis + ' ' + strength:<21}{row['loop']['percent']:>6}{row['free_plan']['percent']:>6}"
+                         f"{row['board_where_readable']['percent']:>7}{row['ocr_ceiling']['percent']:>6}   "
+                         f"{_drop(row, 'loop'):<14}{_drop(row, 'board_where_readable')}")
     return lines
