@@ -183,3 +183,39 @@ def test_seepp_robust_refuses_bad_arguments_in_one_line(args, fragment):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
     assert fragment in line
+
+
+def test_the_gate_checks_the_robustness_pipelines_lock_as_dvc_yamls(git, tmp_path):
+    """CI's gate: a committed robustness result that another options file or code made is named."""
+    import hashlib
+
+    from seepp.experiments.gate import lock_mismatches
+
+    script = "print('r')\n"
+    files = {
+        "dvc.yaml": "stages:\n  s:\n    cmd: python -m stages.s\n    params:\n      - seed\n",
+        "dvc.lock": "schema: '2.0'\nstages:\n  s:\n    cmd: python -m stages.s\n    params:\n      params.yaml:\n"
+                    "        seed: 1\n",
+        "params.yaml": "seed: 1\n",
+        "stages/r.py": script,
+        "robustness/params.yaml": "scenes: 60\n",
+        "robustness/dvc.yaml": "stages:\n  robustness:\n    wdir: ..\n    cmd: python -m stages.r\n    deps:\n"
+                               "      - stages/r.py\n    params:\n      - robustness/params.yaml:\n      - params.yaml:\n"
+                               "          - seed\n",
+        "robustness/dvc.lock": "schema: '2.0'\nstages:\n  robustness:\n    cmd: python -m stages.r\n    deps:\n"
+                               f"    - path: stages/r.py\n      md5: {hashlib.md5(script.encode()).hexdigest()}\n"
+                               "    params:\n      params.yaml:\n        seed: 1\n      robustness/params.yaml:\n"
+                               "        scenes: 60\n",
+    }
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    git("add", ".")
+    git("commit", "-qm", "a run")
+    assert lock_mismatches(tmp_path) == []
+    (tmp_path / "robustness" / "params.yaml").write_text("scenes: 20\n")
+    (tmp_path / "stages" / "r.py").write_text("print('changed')\n")
+    git("commit", "-qam", "other options and code, the old results")
+    assert lock_mismatches(tmp_path) == [
+        "committed robustness/dvc.lock: robustness ran with another stages/r.py than the committed one",
+        "committed robustness/dvc.lock: robustness ran with another robustness/params.yaml than the committed one"]

@@ -30,7 +30,7 @@ import yaml
 from seepp.core.errors import SeeppError
 from seepp.core.files import about_path, merge_metrics
 from seepp.core.numbers import flatten
-from seepp.experiments.deps import output_paths
+from seepp.experiments.deps import OWN_PIPELINES, PIPELINE, output_paths
 from seepp.report.runs import git
 
 BASELINE = Path(".ci/baseline.json")
@@ -186,43 +186,72 @@ def _tree_md5(root: Path, revision: str, path: str) -> str | None:
     return hashlib.md5(json.dumps(entries, sort_keys=True).encode()).hexdigest() + ".dir"
 
 
+def _declared_params(stage: dict) -> list[tuple[str, str | None]]:
+    """A stage's params as (file, dotted key), key None for a whole file (`- FILE:` with no keys)."""
+    declared = []
+    for item in stage.get("params", []):
+        if isinstance(item, str):
+            declared.append(("params.yaml", item))
+            continue
+        for file, keys in item.items():
+            declared += [(file, key) for key in keys] if keys else [(file, None)]
+    return declared
+
+
+def _committed_yaml(root: Path, revision: str, path: str):
+    shown = git(root, "show", f"{revision}:{path}")
+    return yaml.safe_load(shown.stdout) if shown.returncode == 0 else None
+
+
 def lock_mismatches(root: Path, revision: str = "HEAD") -> list[str]:
-    """Where the committed dvc.lock disagrees with the committed tree: a stage's command, a code dependency's
-    hash, a param's value. Empty when every committed result came from the committed code and params."""
-    shown = git(root, "show", f"{revision}:dvc.lock")
-    if shown.returncode != 0:
-        return [f"committed results: no dvc.lock at {revision}"]
-    lock = yaml.safe_load(shown.stdout)["stages"]
-    stages = yaml.safe_load(git(root, "show", f"{revision}:dvc.yaml").stdout)["stages"]
-    params = yaml.safe_load(git(root, "show", f"{revision}:params.yaml").stdout)
+    """Where a committed lock file disagrees with the committed tree (dvc.lock, and the lock of each pipeline
+    run by name: robustness/dvc.lock): a stage's command, a code dependency's hash, a param's value. Empty
+    when every committed result came from the committed code and params."""
     wrong = []
+    for pipeline in (PIPELINE, *OWN_PIPELINES):
+        stages = _committed_yaml(root, revision, pipeline)
+        lock_file = pipeline.replace("dvc.yaml", "dvc.lock")
+        if stages is None and pipeline != PIPELINE:
+            continue  # a pipeline this revision does not have
+        lock = _committed_yaml(root, revision, lock_file)
+        if lock is None:
+            wrong.append(f"committed results: no {lock_file} at {revision}")
+            continue
+        wrong += _stage_mismatches(root, revision, lock_file, stages["stages"], lock["stages"])
+    return wrong
+
+
+def _stage_mismatches(root: Path, revision: str, lock_file: str, stages: dict, lock: dict) -> list[str]:
+    wrong, files = [], {}
     for name, stage in stages.items():
         if name not in lock:
-            wrong.append(f"committed dvc.lock: stage {name} was never run")
+            wrong.append(f"committed {lock_file}: stage {name} was never run")
             continue
         entry = lock[name]
         if entry.get("cmd") != stage["cmd"]:
-            wrong.append(f"committed dvc.lock: {name} ran {entry.get('cmd')!r}, dvc.yaml says {stage['cmd']!r}")
+            wrong.append(f"committed {lock_file}: {name} ran {entry.get('cmd')!r}, its pipeline says {stage['cmd']!r}")
         recorded = {dep["path"]: dep.get("md5") for dep in entry.get("deps", [])}
         for dep in stage.get("deps", []):
             if not dep.startswith(CODE_DEPS):
                 continue
             if dep not in recorded:
-                wrong.append(f"committed dvc.lock: {name} has no hash of its dependency {dep}")
+                wrong.append(f"committed {lock_file}: {name} has no hash of its dependency {dep}")
             elif recorded[dep] != _tree_md5(root, revision, dep):
-                wrong.append(f"committed dvc.lock: {name} ran with another {dep} than the committed one")
-        ran_with = entry.get("params", {}).get("params.yaml", {})
-        for key in stage.get("params", []):
-            if isinstance(key, dict):  # `- params.yaml:` with no keys: the stage reads the whole file
-                if ran_with != params:
-                    wrong.append(f"committed dvc.lock: {name} ran with another params.yaml than the committed one")
+                wrong.append(f"committed {lock_file}: {name} ran with another {dep} than the committed one")
+        for file, key in _declared_params(stage):
+            if file not in files:
+                files[file] = _committed_yaml(root, revision, file) or {}
+            ran_with = (entry.get("params") or {}).get(file, {})
+            if key is None:  # the stage reads the whole file
+                if ran_with != files[file]:
+                    wrong.append(f"committed {lock_file}: {name} ran with another {file} than the committed one")
                 continue
-            value = params
+            value = files[file]
             for part in key.split("."):
                 value = value.get(part) if isinstance(value, dict) else None
             if ran_with.get(key) != value:
-                wrong.append(f"committed dvc.lock: {name} ran with {key} = {ran_with.get(key)!r}, "
-                             f"params.yaml says {value!r}")
+                wrong.append(f"committed {lock_file}: {name} ran with {key} = {ran_with.get(key)!r}, "
+                             f"{file} says {value!r}")
     return wrong
 
 
