@@ -161,7 +161,7 @@ def test_a_reused_world_renders_a_scene_as_a_fresh_one_does(world):
     assert all(np.array_equal(a.image, b.image) for a, b in zip(reused.frames, fresh.frames))
 
 
-def test_failed_episodes_are_resampled_and_counted(world, tiny_params, monkeypatch):
+def test_failed_episodes_are_resampled_and_counted(world, tiny_params):
     real_sample = render_module.sample_scene
     calls = []
 
@@ -174,9 +174,8 @@ def test_failed_episodes_are_resampled_and_counted(world, tiny_params, monkeypat
                       for i, p in enumerate(scene.placements))
         return Scene(scene.word, scene.word_objects, moved, scene.board)
 
-    monkeypatch.setattr(render_module, "sample_scene", first_one_unreachable)
     data, render = check_params(tiny_params).data, check_params(tiny_params).render
-    episode, rejected = render_video(world, VideoJob(0, "MATE"), data, render)
+    episode, rejected = render_video(world, VideoJob(0, "MATE"), data, render, sample=first_one_unreachable)
     assert rejected == 1 and len(calls) == 2
     assert episode.frames[-1].board == list(calls[1].word_objects)
 
