@@ -656,6 +656,7 @@ stages:
       - seepp/evaluation/failures.py
       - seepp/evaluation/records.py
       - seepp/report/__init__.py
+      - seepp/report/failure_figures.py
       - seepp/report/failures.py
       - seepp/report/figures.py
       - seepp/report/gallery.py

@@ -55,6 +55,7 @@ stages:
       - seepp/planner/gpt2.py
       - seepp/planner/letters.py
       - seepp/report/__init__.py
+      - seepp/report/failure_figures.py
       - seepp/report/robustness.py
       - seepp/sim/__init__.py
       - seepp/sim/camera.py

@@ -1,6 +1,6 @@
 """DVC stage `robustness` (robustness/dvc.yaml, its own pipeline: not part of the default `dvc repro`):
 the trained models on fresh scenes along named axes off the training distribution -> metrics/robustness.json,
-reports/robustness/ (the figure, the lost scenes of each condition).
+reports/robustness/ (index.html: the figure, the table, the lost scenes of each condition).
 
 Run it by name: `dvc repro robustness/dvc.yaml`. Its options: robustness/params.yaml
 (seepp.experiments.robustness_suite.RobustnessOptions); a smoke run: `seepp robust --scenes 20`.
@@ -14,7 +14,7 @@ from seepp.core.progress import progress_bar
 from seepp.core.tracking import tracked_run
 from seepp.core.workers import default_workers
 from seepp.experiments.robustness_suite import LOST_DIR, METRICS, Models, read_options, run_suite
-from seepp.report.robustness import draw_figure, summary_lines
+from seepp.report.robustness import FIGURE, draw_figure, summary_lines, write_page
 
 
 def main():
@@ -27,7 +27,8 @@ def main():
                             LOST_DIR)
         run.log_metrics(metrics)
     write_metrics(METRICS, metrics, first=("control", "axes"))
-    draw_figure(metrics, LOST_DIR / "robustness.png")
+    draw_figure(metrics, LOST_DIR / FIGURE)
+    write_page(metrics, LOST_DIR)
     print("\n".join(summary_lines(metrics)))
 
 

@@ -53,7 +53,7 @@ def test_each_look_axis_changes_the_pixels_but_not_what_pybullet_does(default_pa
                 shifted.close()
             assert not (episode.frames[0].image == plain.frames[0].image).all(), (axis, look)
             assert [o.letter if o else None for o in episode.frames[-1].board] == list("QUIZ")
-            if not look.board_turn:  # the board keeps its pose, the letters theirs: only the pixels moved
+            if not look.board_turn and not look.extra_objects:  # the board and letters keep their poses: only the pixels moved
                 assert episode.scene == plain.scene
 
 
@@ -65,6 +65,35 @@ def test_the_board_turns_past_the_training_range_and_the_letters_make_room(defau
         past = abs(scene.board.yaw - np.pi / 2) - BOARD_JITTER[2]
         assert past == pytest.approx(np.radians(abs(turn))) and np.sign(scene.board.yaw - np.pi / 2) == np.sign(turn)
         assert not any(footprint(p.obj, p.pose).intersects(board_footprint(scene.board)) for p in scene.placements)
+
+
+def test_clutter_lays_more_letters_around_the_training_layout_in_view_and_apart(default_params, world):
+    """8 and 12 objects: the training scene's own letters where the training sampler put them, the extra ones
+    new objects, CLEARANCE apart from every other letter and the board, inside the region the camera shows;
+    the unseen split's letters only beside a word holding one; and pybullet still spells the word."""
+    from seepp.core.grammar import COLORS
+    from seepp.sim.scene import CLEARANCE, board_footprint, footprint, sample_scene
+    from seepp.sim.shifted import CLUTTER_REGION
+
+    (x0, x1), (y0, y1) = CLUTTER_REGION
+    for extra in (2, 6):
+        for seed in range(3):
+            plain = sample_scene("QUIZ", COLORS, frozenset("FJQX"), np.random.default_rng(seed))
+            scene = shifted_scene(Look(extra_objects=extra))("QUIZ", COLORS, frozenset("FJQX"),
+                                                             np.random.default_rng(seed))
+            assert scene.placements[:6] == plain.placements and len(scene.placements) == 6 + extra
+            assert len({p.obj for p in scene.placements}) == 6 + extra
+            shapes = [footprint(p.obj, p.pose) for p in scene.placements]
+            for i, p in enumerate(scene.placements[6:], 6):
+                assert x0 <= p.pose.x <= x1 and y0 <= p.pose.y <= y1
+                assert all(shapes[i].distance(other) >= 2 * CLEARANCE - 1e-4  # buffers are polygons: 0.1 mm
+                           for j, other in enumerate(shapes) if j != i)
+                assert shapes[i].distance(board_footprint(scene.board)) >= 2 * CLEARANCE - 1e-4
+        held_out = shifted_scene(Look(extra_objects=extra))("BOLT", COLORS, frozenset("FJQX"), np.random.default_rng(0))
+        assert not {p.obj.letter for p in held_out.placements} & set("FJQX")
+    episode = _episode(world, default_params, AXES["clutter"]["strong"].looks[0])
+    assert len(episode.scene.placements) == 12
+    assert [o.letter if o else None for o in episode.frames[-1].board] == list("QUIZ")
 
 
 def test_the_suite_fonts_are_seen_by_no_model_and_no_reader():
@@ -127,7 +156,7 @@ def test_the_suite_runs_on_tiny_trained_models_every_scene_counted(ci_dataset, c
     from seepp.ocr.model import OcrReader
     from seepp.planner.decoding import Planner
     from seepp.planner.train import train_planner
-    from seepp.report.robustness import draw_figure, summary_lines
+    from seepp.report.robustness import FIGURE, draw_figure, summary_lines, write_page
     from seepp.video.conditioning import Conditioner
     from seepp.video.data import read_sequences
     from seepp.video.imagine import VideoPredictor
@@ -159,11 +188,38 @@ def test_the_suite_runs_on_tiny_trained_models_every_scene_counted(ci_dataset, c
     for condition in ("control", "font-mild", "repeats-strong"):
         lost = json.loads((tmp_path / "lost" / condition / "failures.json").read_text())["entries"]
         assert len(lost) <= 1
-    draw_figure(metrics, tmp_path / "robustness.png")
-    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    draw_figure(metrics, tmp_path / "lost" / FIGURE)
+    assert (tmp_path / "lost" / FIGURE).stat().st_size > 10_000
     lines = summary_lines(metrics)
     assert len(lines) == 2 + 4 and max(map(len, lines)) <= 80
+    _check_page_in_chromium(write_page(metrics, tmp_path / "lost"), metrics, lost_pictures=1)
     assert json.loads(json.dumps(metrics, allow_nan=False))  # no NaN reaches the metrics file
+
+
+def _check_page_in_chromium(page_file: Path, metrics: dict, lost_pictures: int) -> None:
+    """The suite's page in Debian's Chromium, every request off the page refused: the figure and each lost
+    scene's picture load from beside it, a table row and a section per condition, each section's pictures
+    as many as its lost scenes allow."""
+    from playwright.sync_api import sync_playwright
+
+    requests, errors = [], []
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox"])
+        page = browser.new_page()
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.route("**/*", lambda route: (requests.append(route.request.url), route.abort())
+                   if not route.request.url.startswith("file://") else route.continue_())
+        page.goto(page_file.as_uri())
+        shown = page.evaluate("""() => ({images: Array.from(document.images).map(i => i.naturalWidth),
+            rows: document.querySelectorAll('table tr').length - 1,
+            sections: Array.from(document.querySelectorAll('h2')).map(h => h.id)})""")
+        browser.close()
+    assert not errors and not requests, (errors, requests)
+    rows = [metrics["control"], *(r for s in metrics["axes"].values() for r in s.values())]
+    assert shown["rows"] == len(rows) and shown["sections"] == ["control", *(f"{a}-{s}" for a in metrics["axes"]
+                                                                       for s in metrics["axes"][a])]
+    lost = [min(lost_pictures, r["scenes"] - r["loop"]["hits"]) for r in rows]
+    assert len(shown["images"]) == 1 + sum(lost) and all(width > 0 for width in shown["images"])
 
 
 def test_render_condition_writes_manifest_shaped_rows(default_params):
@@ -174,7 +230,7 @@ def test_render_condition_writes_manifest_shaped_rows(default_params):
     assert {v["split_random"] for v in videos} == {"light-strong"}
 
 
-@pytest.mark.parametrize("args, fragment", [(["--axis", "clutter"], "no such axis yet (8 / 12 objects"),
+@pytest.mark.parametrize("args, fragment", [(["--axis", "fog"], "--axis 'fog': no such axis; the axes: font,"),
                                             (["--strength", "hard"], "--strength must be one of mild, strong"),
                                             (["--scenes", "0"], "--scenes must be at least 1")])
 def test_seepp_robust_refuses_bad_arguments_in_one_line(args, fragment):

@@ -30,19 +30,18 @@ def robust(axis: list[str] = typer.Option([], "--axis", help="an axis (repeat fo
     from seepp.core.params import load_params
     from seepp.core.progress import progress_bar
     from seepp.core.workers import default_workers
-    from seepp.experiments.robustness import AXES, NOT_YET, STRENGTHS
+    from seepp.experiments.robustness import AXES, STRENGTHS
     from seepp.experiments.robustness_suite import Models, read_options, run_suite
-    from seepp.report.robustness import draw_figure, summary_lines
+    from seepp.report.robustness import FIGURE, PAGE, draw_figure, summary_lines, write_page
 
     for name in axis:
         if name not in AXES:
-            later = f" yet ({NOT_YET[name]})" if name in NOT_YET else ""
-            raise SeeppError(f"--axis {name!r}: no such axis{later}; the axes: {', '.join(AXES)}")
+            raise SeeppError(f"--axis {name!r}: no such axis; the axes: {', '.join(AXES)}")
     if strength is not None and strength not in STRENGTHS:
         raise SeeppError(f"--strength must be one of {', '.join(STRENGTHS)}, got {strength!r}")
     if scenes is not None:
         at_least(scenes, 1, "--scenes")
-    writable_file(out / "robustness.png", "--out")
+    writable_file(out / PAGE, "--out")
     options = read_options(scenes=scenes, axes=tuple(axis) or None)
     params = load_params()
     models = Models.load(model_at(VIDEO_DIR, "--video"), model_at(PLANNER_DIR, "--planner"),
@@ -50,10 +49,11 @@ def robust(axis: list[str] = typer.Option([], "--axis", help="an axis (repeat fo
     metrics = run_suite(models, params.data, params.render, params.split, options, params.seed, default_workers(),
                         lambda label, total: progress_bar(f"robust {label}", total, enabled=not as_json), out,
                         strengths=(strength,) if strength else STRENGTHS)
-    draw_figure(metrics, out / "robustness.png")
+    draw_figure(metrics, out / FIGURE)
+    write_page(metrics, out)
     if as_json:
         typer.echo(json.dumps(metrics, indent=2))
         return
     typer.echo("\n".join(summary_lines(metrics)))
     typer.echo(f"percent of {options.scenes} scenes (loop, free plan) or of their board slots; the figure and "
-               f"the lost scenes: {out}")
+               f"the lost scenes: {out / PAGE}")

@@ -67,10 +67,11 @@ AXES: dict[str, dict[str, Condition]] = {
                     for s, d in (("mild", 0.10), ("strong", 0.20))},
     "repeats": {s: Condition("repeats", s, words=f"repeats:{n}") for s, n in (("mild", 3), ("strong", 4))},
     "rare_letters": {s: Condition("rare_letters", s, words=f"rare:{n}") for s, n in (("mild", 3), ("strong", 4))},
+    # last, so the axes before it keep their seed streams: 8 / 12 objects on the table in place of 6
+    "clutter": {s: Condition("clutter", s, (Look(extra_objects=n),)) for s, n in (("mild", 2), ("strong", 6))},
 }
 CONTROL = Condition("control", "control")
 STRENGTHS = ("mild", "strong")
-NOT_YET = {"clutter": "8 / 12 objects need the OCR's SCENE_LETTERS and ecsm_copy's PROPOSALS made scene-sized"}
 STREAM = STREAM_BASE + 100  # past the sides' streams (STREAM_BASE + 1..4)
 
 
@@ -78,9 +79,7 @@ def conditions(axes: tuple[str, ...], strengths: tuple[str, ...] = STRENGTHS) ->
     """The control, then each named axis at each of `strengths`."""
     unknown = [a for a in axes if a not in AXES]
     if unknown:
-        later = [a for a in unknown if a in NOT_YET]
-        raise SeeppError(f"robustness: no axis {unknown[0]!r}" + (f" yet ({NOT_YET[later[0]]})" if later else "")
-                         + f"; the axes: {', '.join(AXES)}")
+        raise SeeppError(f"robustness: no axis {unknown[0]!r}; the axes: {', '.join(AXES)}")
     return [CONTROL, *(AXES[a][s] for a in axes for s in strengths)]
 
 

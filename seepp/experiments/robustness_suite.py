@@ -16,7 +16,7 @@ from seepp.core.errors import SeeppError
 from seepp.core.numbers import percent
 from seepp.core.options import option
 from seepp.core.stats import wilson
-from seepp.experiments.robustness import AXES, NOT_YET, STRENGTHS, Condition, conditions, render_condition
+from seepp.experiments.robustness import AXES, STRENGTHS, Condition, conditions, render_condition
 from seepp.sim.shifted import Look
 
 METRICS, LOST_DIR = Path("metrics/robustness.json"), Path("reports/robustness")
@@ -63,8 +63,8 @@ class Models:
 
 @dataclass(frozen=True)
 class RobustnessOptions:
-    scenes: int = option(60, "fresh scenes per condition (the control and each axis at each strength); 200 tell "
-                                 "a 10 % drop, in about an hour on 2 cores", low=1)
+    scenes: int = option(200, "fresh scenes per condition (the control and each axis at each strength): enough "
+                              "to tell a 10 % drop", low=1)
     axes: tuple[str, ...] = option(tuple(AXES), "the axes to run", choices=tuple(AXES))
     k: int = option(8, "plans per scene, as spell.k", low=1)
     check: int = option(8, "the K the loop's checks are scored at (at most k)", low=1)
@@ -188,4 +188,4 @@ def run_suite(models, data, render, split: str, options: RobustnessOptions, seed
             drops = {m: relative_drop(per_scene["control"][m], per_scene[name][m], strength) for m in DROPPED}
             axes[axis][strength] = results[name] | {"drop": drops}
     return {"how": HOW, "model": models.predictor.kind, "split": split, "options": asdict(options),
-            "not_yet": NOT_YET, "control": results["control"], "axes": axes}
+            "control": results["control"], "axes": axes}

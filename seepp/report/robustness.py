@@ -1,10 +1,14 @@
-"""The robustness suite's figure and table (metrics/robustness.json, seepp.experiments.robustness_suite)."""
+"""The robustness suite's figure, table and page (metrics/robustness.json, seepp.experiments.robustness_suite)."""
 
 from __future__ import annotations
 
+import html
 from pathlib import Path
 
 from seepp.core.files import atomic_path
+from seepp.report.failure_figures import STYLE, lost_figures, read_index
+
+FIGURE, PAGE = "robustness.png", "index.html"  # beside the lost scenes' folders
 
 PANELS = (("loop", "the loop spells the word (pybullet)"),
           ("board_where_readable", "imagined final board, by the judge,\non the slots it reads on the truth"),
@@ -59,3 +63,66 @@ def summary_lines(metrics: dict) -> list[str]:
                          f"{row['board_where_readable']['percent']:>7}{row['ocr_ceiling']['percent']:>6}   "
                          f"{_drop(row, 'loop'):<14}{_drop(row, 'board_where_readable')}")
     return lines
+
+
+def _rows(metrics: dict) -> list[tuple[str, dict]]:
+    return [("control", metrics["control"])] + [(f"{axis}-{strength}", row) for axis, strengths in
+                                               metrics["axes"].items() for strength, row in strengths.items()]
+
+
+def _shift(row: dict) -> str:
+    looks = "; ".join(", ".join(f"{k} {v}" for k, v in look.items()) for look in row["looks"] if look)
+    words = "" if row["words"] == "test" else f"words {row['words']}"
+    return "; ".join(part for part in (looks, words) if part) or "none"
+
+
+def _cell(row: dict, measure: str) -> str:
+    if measure not in row.get("drop", {}):
+        return f"{row[measure]['percent']}"
+    drop = row["drop"][measure]
+    if drop["percent"] is None:
+        return f"{row[measure]['percent']} (drop n/a)"
+    low, high = drop["interval"] or (None, None)
+    return (f"{row[measure]['percent']} (drop {drop['percent']:+.1f} [{low}, {high}], "
+            f"{'meets' if drop['meets'] else 'over'} {drop['target']:g})")
+
+
+def _run_again(condition: str):
+    """A suite's scene i is the last of a run of i + 1 scenes (the control runs beside any axis)."""
+    axis, _, strength = condition.partition("-")
+    flags = "--axis font" if axis == "control" else f"--axis {axis} --strength {strength}"
+    def replay(entry: dict, index: dict) -> str:
+        i = int(entry["video_id"][-5:])  # seepp.data.render.VideoJob's id: a prefix, then the index
+        return f"scene {i} of its condition: the last of seepp robust {flags} --scenes {i + 1}"
+    return replay
+
+
+def page_html(metrics: dict, folder: Path) -> str:
+    """folder/index.html: the figure, every condition's scores and drops, and each condition's lost scenes
+    (the pictures run_suite wrote into folder/CONDITION/), each with what the OCR read and why it failed."""
+    page = Path(folder) / PAGE
+    measures = ("loop", "free_plan", "symbolic", "board_where_readable", "ocr_ceiling", "judge_ceiling", "inventory")
+    head = "".join(f"<th>{m}</th>" for m in ("condition", "shift", *measures))
+    rows = "".join(f'<tr><td><a href="#{name}">{name}</a></td><td>{html.escape(_shift(row))}</td>'
+                   + "".join(f"<td>{_cell(row, m)}</td>" for m in measures) + "</tr>" for name, row in _rows(metrics))
+    sections = []
+    for name, row in _rows(metrics):
+        index = read_index(Path(folder) / name)
+        figures = [] if index is None else lost_figures(page, Path(folder) / name, index, _run_again(name))
+        lost = row["scenes"] - row["loop"]["hits"]
+        sections.append(f'<h2 id="{name}">{name}: {lost} of {row["scenes"]} scenes lost, {len(figures)} shown</h2>'
+                        f"<p>shift: {html.escape(_shift(row))}</p>" + "".join(figures))
+    how = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in metrics["how"].items())
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>See-PP robustness</title><style>{STYLE}"
+            "table{border-collapse:collapse;font-size:.85em}td,th{border:1px solid #ccc;padding:.2em .4em}</style>"
+            f"</head><body><h1>Where it breaks: {html.escape(metrics['model'])}, {html.escape(metrics['split'])} "
+            f"split, {metrics['control']['scenes']} fresh scenes per condition</h1>"
+            f'<img src="{FIGURE}" alt="score against strength" style="height:auto;max-width:100%">'
+            f"<table><tr>{head}</tr>{rows}</table><dl>{how}</dl>{''.join(sections)}</body></html>")
+
+
+def write_page(metrics: dict, folder: Path) -> Path:
+    path = Path(folder) / PAGE
+    with atomic_path(path) as tmp:
+        tmp.write_text(page_html(metrics, folder))
+    return path

@@ -1,5 +1,6 @@
 """The world off its training distribution, for the robustness suite: another font or letter size, a
-moved camera, other light, other colors of the table and the board, a board turned past its range.
+moved camera, other light, other colors of the table and the board, a board turned past its range, more
+letters on the table.
 
 A `Look` is what a frame shows differently; `ShiftedWorld` renders it. The geometry the episode works
 with (poses, the board's slots, grasps) is the training world's, so pybullet's board after a plan is the
@@ -23,15 +24,21 @@ from matplotlib.font_manager import FontProperties
 from matplotlib.textpath import TextPath
 
 from seepp.core.files import atomic_path
-from seepp.core.grammar import Obj
+from seepp.core.grammar import LETTERS, Obj
 from seepp.core.palette import BOARD_RGBA, RGB, TABLE_RGBA
 from seepp.sim.geometry import (BOARD_SIZE, CAMERA_EYE, CAMERA_FAR, CAMERA_FOV, CAMERA_NEAR, CAMERA_TARGET,
                                 CAMERA_UP, LETTER_HEIGHT, LETTER_THICKNESS, LIGHT_DIRECTION)
 from seepp.sim.glyphs import _rings_to_polygons
-from seepp.sim.scene import BOARD_JITTER, Scene, _scatter, sample_scene
+from seepp.core.errors import SeeppError
+from seepp.sim.scene import (_MAX_TRIES, BOARD_JITTER, CLEARANCE, Placement, Pose2D, Scene, _kept_clear, _placed,
+                               _scatter, board_footprint, sample_scene)
 from seepp.sim.world import World, pybullet
 
 FONT_DIR = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+# Where clutter's extra letters lie: the table the camera shows whole (a letter's half height in from the
+# frame's edges), past the training scatter (seepp.sim.geometry.SCATTER_X, SCATTER_Y), which has no room
+# for 6 more letters CLEARANCE apart.
+CLUTTER_REGION = ((0.48, 0.83), (-0.33, 0.33))
 
 
 @dataclass(frozen=True)
@@ -46,6 +53,7 @@ class Look:
     shadows: bool = False
     hue_turn: float = 0.0  # degrees the table's and the board's hue turns
     board_turn: float = 0.0  # degrees the board turns past the training range of its yaw (its sign: which way)
+    extra_objects: int = 0  # distractors on the table beside the training scene's 2
 
 
 def _turned_hue(rgba: tuple, degrees: float) -> tuple:
@@ -132,15 +140,46 @@ class ShiftedWorld(World):
                                           lightDirection=self.light, shadow=int(look.shadows), **extra)
 
 
+def _with_letters(scene: Scene, extra: list[Obj], rng: np.random.Generator) -> Scene:
+    """The scene's layout untouched, `extra` letters laid around it (as seepp.sim.scene lays the training
+    ones, CLEARANCE apart and off the board) anywhere on CLUTTER_REGION."""
+    zone = board_footprint(scene.board).buffer(CLEARANCE)
+    for _ in range(_MAX_TRIES):
+        taken = [_placed(_kept_clear(p.obj.letter)[0], p.pose) for p in scene.placements]
+        added = []
+        for obj in extra:
+            clear = _kept_clear(obj.letter)[0]
+            for _ in range(_MAX_TRIES):
+                (x0, x1), (y0, y1) = CLUTTER_REGION
+                shape_at = Pose2D(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi))
+                shape = _placed(clear, shape_at)
+                if not shape.intersects(zone) and not any(shape.intersects(other) for other in taken):
+                    taken.append(shape)
+                    added.append(Placement(obj, shape_at))
+                    break
+            else:
+                break  # no room for this one: lay all the extra letters again
+        if len(added) == len(extra):
+            return replace(scene, placements=scene.placements + tuple(added))
+    raise SeeppError(f"could not lay out {len(extra)} more letters without overlap")
+
+
 def shifted_scene(look: Look):
-    """A scene sampler (seepp.data.render.render_video's `sample`) whose board's yaw lies `look.board_turn`
-    degrees past the training range, on the side of its sign, the letters scattered around it anew."""
+    """A scene sampler (seepp.data.render.render_video's `sample`): the training one's scene, with the board's
+    yaw `look.board_turn` degrees past the training range (on the side of its sign, the letters scattered
+    around it anew) and `look.extra_objects` more distractors (drawn as the training ones: a letter the split
+    hides only beside a word holding one) laid around the training layout."""
     def sample(word: str, colors, hidden, rng: np.random.Generator) -> Scene:
         scene = sample_scene(word, colors, hidden, rng)
-        if not look.board_turn:
-            return scene
-        past = math.copysign(BOARD_JITTER[2] + math.radians(abs(look.board_turn)), look.board_turn)
-        board = replace(scene.board, yaw=math.pi / 2 + past)
-        objects = [p.obj for p in scene.placements]
-        return replace(scene, board=board, placements=_scatter(objects, board, rng))
+        if look.board_turn:
+            past = math.copysign(BOARD_JITTER[2] + math.radians(abs(look.board_turn)), look.board_turn)
+            board = replace(scene.board, yaw=math.pi / 2 + past)
+            scene = replace(scene, board=board, placements=_scatter([p.obj for p in scene.placements], board, rng))
+        if look.extra_objects:
+            letters = LETTERS if hidden & set(word) else [ch for ch in LETTERS if ch not in hidden]
+            shown = {p.obj for p in scene.placements}
+            pool = [Obj(c, ch) for ch in letters for c in colors if Obj(c, ch) not in shown]
+            scene = _with_letters(scene, [pool[i] for i in rng.choice(len(pool), size=look.extra_objects,
+                                                                     replace=False)], rng)
+        return scene
     return sample
