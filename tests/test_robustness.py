@@ -222,6 +222,14 @@ def _check_page_in_chromium(page_file: Path, metrics: dict, lost_pictures: int) 
     assert len(shown["images"]) == 1 + sum(lost) and all(width > 0 for width in shown["images"])
 
 
+def test_the_docs_table_is_the_committed_runs():
+    """docs/robustness.md's results table is written from metrics/robustness.json, never retyped."""
+    from seepp.report.robustness import markdown_lines
+
+    table = "\n".join(markdown_lines(json.loads((REPO / "metrics" / "robustness.json").read_text())))
+    assert table in (REPO / "docs" / "robustness.md").read_text()
+
+
 def test_render_condition_writes_manifest_shaped_rows(default_params):
     params = {**default_params, "render": {**default_params["render"], "image_size": 64}}
     videos, frames = render_condition(AXES["light"]["strong"], check_params(params).data,

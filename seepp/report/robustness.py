@@ -65,6 +65,28 @@ def summary_lines(metrics: dict) -> list[str]:
     return lines
 
 
+def _markdown_drop(drop: dict) -> str:
+    if drop["percent"] is None:
+        return "n/a"
+    low, high = drop["interval"]
+    return f"{drop['percent']:+.1f} [{low:+.0f}, {high:+.0f}]" + ("" if drop["meets"] else " **over**")
+
+
+def markdown_lines(metrics: dict) -> list[str]:
+    """docs/robustness.md's results table, from metrics/robustness.json (a test compares)."""
+    lines = ["| condition | loop | free plan | loop vs free: p (only loop / only free) | symbolic | inventory exact | "
+             "board, readable slots | judge / OCR ceiling | loop drop | board drop |", "|---" * 10 + "|"]
+    for name, row in _rows(metrics):
+        paired = row["paired"]["loop_vs_free_plan"]
+        drops = [_markdown_drop(row["drop"][m]) if "drop" in row else "" for m in ("loop", "board_where_readable")]
+        lines.append(f"| {name.replace('-', ' ')} | {row['loop']['percent']} | {row['free_plan']['percent']} | "
+                     f"{paired['p']} ({paired['first_only']} / {paired['second_only']}) | {row['symbolic']['percent']} | "
+                     f"{row['inventory']['percent']} | {row['board_where_readable']['percent']} (of "
+                     f"{row['board_where_readable']['of']}) | {row['judge_ceiling']['percent']} / "
+                     f"{row['ocr_ceiling']['percent']} | {drops[0]} | {drops[1]} |")
+    return lines
+
+
 def _rows(metrics: dict) -> list[tuple[str, dict]]:
     return [("control", metrics["control"])] + [(f"{axis}-{strength}", row) for axis, strengths in
                                                metrics["axes"].items() for strength, row in strengths.items()]
