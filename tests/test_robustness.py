@@ -3,6 +3,7 @@ world to the bit), its scenes are fresh, its words are what their axis names, it
 documented, and the whole suite runs on tiny trained models, every scene counted."""
 
 import json
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -247,6 +248,14 @@ def test_seepp_robust_refuses_bad_arguments_in_one_line(args, fragment):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
     assert fragment in line
+
+
+def test_seepp_robust_help_names_every_axis():
+    result = subprocess.run([sys.executable, "-m", "seepp.cli", "robust", "--help"], capture_output=True, text=True,
+                            cwd=REPO, timeout=120, env={**os.environ, "COLUMNS": "80"})
+    assert result.returncode == 0
+    named = " ".join(result.stdout.split())
+    assert all(axis in named for axis in AXES), [axis for axis in AXES if axis not in named]
 
 
 def test_the_gate_checks_the_robustness_pipelines_lock_as_dvc_yamls(git, tmp_path):

@@ -16,10 +16,10 @@ from seepp.core.paths import JUDGE_DIR, OCR_DIR, PLANNER_DIR, VIDEO_DIR
                             "seepp robust --scenes 20 --json > robust.json"))
 def robust(axis: list[str] = typer.Option([], "--axis", help="an axis (repeat for several; default: all of "
                                           "robustness/params.yaml's): font, camera, light, colors, board_pose, "
-                                          "letter_size, repeats, rare_letters"),
+                                          "letter_size, repeats, rare_letters, clutter"),
            strength: str = typer.Option(None, help="mild or strong (default: both)"),
            scenes: int = typer.Option(None, help="fresh scenes per condition (default: robustness/params.yaml's)"),
-           out: Path = typer.Option(OUTPUTS / "robustness", help="folder for the figure and the lost scenes"),
+           out: Path = typer.Option(OUTPUTS / "robustness", help="folder for the page (index.html), the figure and the lost scenes"),
            as_json: bool = typer.Option(False, "--json", help="print JSON")):
     """Render fresh scenes (seeds of their own) along the named axes, each at its mild and strong strength,
     and a matched control; score on each the OCR and the judge on the truth, ecsm_copy's imagined final
