@@ -63,8 +63,8 @@ class Models:
 
 @dataclass(frozen=True)
 class RobustnessOptions:
-    scenes: int = option(200, "fresh scenes per condition (the control and each axis at each strength): enough "
-                              "to tell a 10 % drop", low=1)
+    scenes: int = option(80, "fresh scenes per condition (the control and each axis at each strength); 200 tell "
+                             "a 10 % drop, in about 65 minutes on 2 cores", low=1)
     axes: tuple[str, ...] = option(tuple(AXES), "the axes to run", choices=tuple(AXES))
     k: int = option(8, "plans per scene, as spell.k", low=1)
     check: int = option(8, "the K the loop's checks are scored at (at most k)", low=1)

@@ -39,6 +39,7 @@ FONT_DIR = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
 # frame's edges), past the training scatter (seepp.sim.geometry.SCATTER_X, SCATTER_Y), which has no room
 # for 6 more letters CLEARANCE apart.
 CLUTTER_REGION = ((0.48, 0.83), (-0.33, 0.33))
+EXTRA_LAYOUTS = 20  # tries at laying a scene's extra letters before drawing another scene
 
 
 @dataclass(frozen=True)
@@ -140,46 +141,52 @@ class ShiftedWorld(World):
                                           lightDirection=self.light, shadow=int(look.shadows), **extra)
 
 
-def _with_letters(scene: Scene, extra: list[Obj], rng: np.random.Generator) -> Scene:
+def _with_letters(scene: Scene, extra: list[Obj], rng: np.random.Generator) -> Scene | None:
     """The scene's layout untouched, `extra` letters laid around it (as seepp.sim.scene lays the training
-    ones, CLEARANCE apart and off the board) anywhere on CLUTTER_REGION."""
+    ones, CLEARANCE apart and off the board) anywhere on CLUTTER_REGION; None where EXTRA_LAYOUTS tries
+    find no room (a crowded layout: the caller draws another scene)."""
     zone = board_footprint(scene.board).buffer(CLEARANCE)
-    for _ in range(_MAX_TRIES):
+    (x0, x1), (y0, y1) = CLUTTER_REGION
+    for _ in range(EXTRA_LAYOUTS):
         taken = [_placed(_kept_clear(p.obj.letter)[0], p.pose) for p in scene.placements]
         added = []
         for obj in extra:
             clear = _kept_clear(obj.letter)[0]
             for _ in range(_MAX_TRIES):
-                (x0, x1), (y0, y1) = CLUTTER_REGION
-                shape_at = Pose2D(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi))
-                shape = _placed(clear, shape_at)
+                pose = Pose2D(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi))
+                shape = _placed(clear, pose)
                 if not shape.intersects(zone) and not any(shape.intersects(other) for other in taken):
                     taken.append(shape)
-                    added.append(Placement(obj, shape_at))
+                    added.append(Placement(obj, pose))
                     break
             else:
                 break  # no room for this one: lay all the extra letters again
         if len(added) == len(extra):
             return replace(scene, placements=scene.placements + tuple(added))
-    raise SeeppError(f"could not lay out {len(extra)} more letters without overlap")
+    return None
 
 
 def shifted_scene(look: Look):
     """A scene sampler (seepp.data.render.render_video's `sample`): the training one's scene, with the board's
     yaw `look.board_turn` degrees past the training range (on the side of its sign, the letters scattered
     around it anew) and `look.extra_objects` more distractors (drawn as the training ones: a letter the split
-    hides only beside a word holding one) laid around the training layout."""
+    hides only beside a word holding one) laid around the training layout (a layout with no room for them:
+    another scene drawn)."""
     def sample(word: str, colors, hidden, rng: np.random.Generator) -> Scene:
-        scene = sample_scene(word, colors, hidden, rng)
-        if look.board_turn:
-            past = math.copysign(BOARD_JITTER[2] + math.radians(abs(look.board_turn)), look.board_turn)
-            board = replace(scene.board, yaw=math.pi / 2 + past)
-            scene = replace(scene, board=board, placements=_scatter([p.obj for p in scene.placements], board, rng))
-        if look.extra_objects:
+        for _ in range(_MAX_TRIES):
+            scene = sample_scene(word, colors, hidden, rng)
+            if look.board_turn:
+                past = math.copysign(BOARD_JITTER[2] + math.radians(abs(look.board_turn)), look.board_turn)
+                board = replace(scene.board, yaw=math.pi / 2 + past)
+                scene = replace(scene, board=board, placements=_scatter([p.obj for p in scene.placements], board, rng))
+            if not look.extra_objects:
+                return scene
             letters = LETTERS if hidden & set(word) else [ch for ch in LETTERS if ch not in hidden]
             shown = {p.obj for p in scene.placements}
             pool = [Obj(c, ch) for ch in letters for c in colors if Obj(c, ch) not in shown]
-            scene = _with_letters(scene, [pool[i] for i in rng.choice(len(pool), size=look.extra_objects,
-                                                                     replace=False)], rng)
-        return scene
+            crowded = _with_letters(scene, [pool[i] for i in rng.choice(len(pool), size=look.extra_objects,
+                                                                        replace=False)], rng)
+            if crowded is not None:
+                return crowded
+        raise SeeppError(f"could not lay out {look.extra_objects} more letters without overlap")
     return sample
