@@ -5,3 +5,4 @@ axes: [font, camera, light, colors, board_pose, letter_size, repeats, rare_lette
 k: 8  # plans per scene, as spell.k
 check: 8  # the K the loop's checks are scored at (at most k)
 lost_pictures: 4  # lost scenes pictured per condition (reports/robustness/)
+seeds: suite  # suite: the committed suite's scenes; tuning: the same conditions on seeds of their own, where a fix is chosen (never on the suite's)

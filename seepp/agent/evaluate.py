@@ -143,9 +143,10 @@ def paired_tests(outcomes: dict[str, list[int]], checks: tuple[int, ...]) -> dic
 
 def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], initial_frames, k: int,
                       checks: tuple[int, ...], seed: int, advance=lambda n=1: None, workers: int = 1,
-                      lost: list | None = None) -> dict:
+                      lost: list | None = None, per_scene: dict | None = None) -> dict:
     """initial_frames[i]: test video i's first frame [64, 64, 3] uint8 -> metrics/spell.json; into `lost`, when
-    given, each scene the largest check did not spell, pictured (seepp.evaluation.failures). Test scene i
+    given, each scene the largest check did not spell, pictured (seepp.evaluation.failures); into `per_scene`,
+    when given, each way's success per scene, in test_videos' order (to pair two runs' scenes). Test scene i
     samples its plans (and imagines) from seed + i, so `workers` (seepp.core.workers) changes no count."""
     if not test_videos:
         raise SeeppError("spell: the split has no test scenes to spell")
@@ -160,6 +161,8 @@ def evaluate_spelling(planner, reader, imagine, world, test_videos: list[dict], 
     for scene in scenes:
         _add(total, scene)
     outcomes = {way: [scene["successes"][way] for scene in scenes] for way in ways}
+    if per_scene is not None:
+        per_scene.update(outcomes)
     successes, acted, fidelity = total["successes"], total["acted"], total["fidelity"]
     rescued, lost = total["rescued"], total["lost"]
     n_videos = len(test_videos)

@@ -67,6 +67,18 @@ def writable_file(path: Path, what: str, suffix: str | None = None) -> Path:
     return path
 
 
+def read_json_file(path: Path, what: str):
+    """A JSON file given as input, or one line saying why it cannot be read."""
+    import json
+
+    try:
+        return json.loads(Path(path).read_text())
+    except OSError as error:
+        raise SeeppError(f"{what} {path}: cannot read it ({error.strerror or type(error).__name__})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise SeeppError(f"{what} {path}: not JSON ({error})") from None
+
+
 def writable_folder(folder: Path, what: str) -> Path:
     import tempfile
 

@@ -73,6 +73,8 @@ AXES: dict[str, dict[str, Condition]] = {
 CONTROL = Condition("control", "control")
 STRENGTHS = ("mild", "strong")
 STREAM = STREAM_BASE + 100  # past the sides' streams (STREAM_BASE + 1..4)
+# The suite's scenes, and another range of the same conditions where a fix is tuned (never on the suite's own)
+SEED_RANGES = {"suite": STREAM, "tuning": STREAM_BASE + 200}
 
 
 def conditions(axes: tuple[str, ...], strengths: tuple[str, ...] = STRENGTHS) -> list[Condition]:
@@ -83,9 +85,9 @@ def conditions(axes: tuple[str, ...], strengths: tuple[str, ...] = STRENGTHS) ->
     return [CONTROL, *(AXES[a][s] for a in axes for s in strengths)]
 
 
-def _stream(condition: Condition) -> int:
+def _stream(condition: Condition, seeds: str) -> int:
     order = ["control", *(f"{a}-{s}" for a in AXES for s in STRENGTHS)]
-    return STREAM + order.index(condition.name)
+    return SEED_RANGES[seeds] + order.index(condition.name)
 
 
 def split_words(data, split: str) -> tuple[list[str], list[str]]:
@@ -95,9 +97,9 @@ def split_words(data, split: str) -> tuple[list[str], list[str]]:
     return [w for w, s in zip(words, sides) if s == "train"], [w for w, s in zip(words, sides) if s == "test"]
 
 
-def condition_words(condition: Condition, data, split: str, n: int) -> list[str]:
-    """n words for the condition, drawn from its own seed stream."""
-    rng = np.random.default_rng([data.seed, _stream(condition), 0])
+def condition_words(condition: Condition, data, split: str, n: int, seeds: str = "suite") -> list[str]:
+    """n words for the condition, drawn from its own seed stream in the `seeds` range (SEED_RANGES)."""
+    rng = np.random.default_rng([data.seed, _stream(condition, seeds), 0])
     train, test = split_words(data, split)
     if condition.words == TEST_WORDS:
         return [test[i] for i in rng.integers(len(test), size=n)]
@@ -119,16 +121,17 @@ def condition_words(condition: Condition, data, split: str, n: int) -> list[str]
 
 
 def render_condition(condition: Condition, data, render, split: str, n: int, workers: int = 1,
-                     advance=lambda n=1: None) -> tuple[list[dict], pa.Table]:
+                     advance=lambda n=1: None, seeds: str = "suite") -> tuple[list[dict], pa.Table]:
     """The condition's n scenes, keyframes only -> (video rows, as the manifest's; their frames table)."""
-    words = condition_words(condition, data, split, n)
-    code = "c" if condition.axis == "control" else condition.axis[:2] + condition.strength[0]
+    words = condition_words(condition, data, split, n, seeds)
+    code = ("c" if condition.axis == "control" else condition.axis[:2] + condition.strength[0]) + seeds[0] * (
+        seeds != "suite")  # a tuning scene's id says so: rclm00000 is the suite's, rclmt00000 the tuning range's
     render = replace(render, dense=False)
     worlds = [ShiftedWorld(render.image_size, look) for look in condition.looks]
     try:
         def one(i: int):
             look = condition.looks[i % len(condition.looks)]
-            job = VideoJob(i, words[i], stream=(_stream(condition),), prefix=f"r{code}")
+            job = VideoJob(i, words[i], stream=(_stream(condition, seeds),), prefix=f"r{code}")
             episode, rejected = render_video(worlds[i % len(worlds)], job, data, render, sample=shifted_scene(look))
             return episode_rows(job, episode, rejected)
         rows = map_forked(one, n, workers, advance)

@@ -16,7 +16,7 @@ from seepp.core.errors import SeeppError
 from seepp.core.numbers import percent
 from seepp.core.options import option
 from seepp.core.stats import wilson
-from seepp.experiments.robustness import AXES, STRENGTHS, Condition, conditions, render_condition
+from seepp.experiments.robustness import AXES, SEED_RANGES, STRENGTHS, Condition, conditions, render_condition
 from seepp.sim.shifted import Look
 
 METRICS, LOST_DIR = Path("metrics/robustness.json"), Path("reports/robustness")
@@ -69,6 +69,8 @@ class RobustnessOptions:
     k: int = option(8, "plans per scene, as spell.k", low=1)
     check: int = option(8, "the K the loop's checks are scored at (at most k)", low=1)
     lost_pictures: int = option(4, "lost scenes pictured per condition (reports/robustness/)", low=0)
+    seeds: str = option("suite", "suite: the committed suite's scenes; tuning: the same conditions on seeds of "
+                                 "their own, where a fix is chosen (never on the suite's)", choices=tuple(SEED_RANGES))
 
 
 def read_options(path: Path = OPTIONS_FILE, **overrides) -> RobustnessOptions:
@@ -112,19 +114,21 @@ def score_condition(models, condition: Condition, data, render, split: str, opti
     from seepp.video.data import read_sequences
 
     n = options.scenes
-    videos, frames = render_condition(condition, data, render, split, n, workers, advance)
+    videos, frames = render_condition(condition, data, render, split, n, workers, advance, options.seeds)
     truth = read_sequences(frames, videos, "keyframe").frames.permute(0, 1, 3, 4, 2).numpy()  # [n, T, H, W, 3]
     boards = map_forked(lambda i: final_board_reading(models.predictor, models.planner, models.ocr, models.judge,
                                                       videos[i], truth[i], 1, seed + i), n, workers, advance)
     world = ShiftedWorld(64, condition.looks[0])  # a lost scene's pybullet frame in the condition's look
+    spelled = {}
     try:
         loop = evaluate_spelling(models.planner, models.ocr, models.imagine, world, videos, [t[0] for t in truth],
-                                 options.k, (options.check,), seed, advance, workers, lost=lost)
+                                 options.k, (options.check,), seed, advance, workers, lost=lost, per_scene=spelled)
     finally:
         world.close()
     totals = {name: [sum(b[name][key] for b in boards) for key in ("both", "slots")] for name in boards[0]}
     ways = loop["success"]
     k = options.check
+    measured = {"loop": f"imagined_k{k}", "free_plan": "free_plan", "symbolic": f"symbolic_k{k}"}
     scores = {
         "scenes": n, "words": condition.words, "looks": _look_text(condition.looks),
         "ocr_ceiling": _share(*totals["ocr_ceiling"]), "judge_ceiling": _share(*totals["judge_ceiling"]),
@@ -135,8 +139,11 @@ def score_condition(models, condition: Condition, data, render, split: str, opti
         "symbolic": _share(ways[f"symbolic_k{k}"]["successes"], n),
         "paired": {"loop_vs_free_plan": loop["paired"][f"imagined_k{k}_vs_free_plan"],
                    "loop_vs_symbolic": loop["paired"][f"imagined_k{k}_vs_symbolic_k{k}"]},
+        # each scene's outcome, 1 spelled, so another run on the same scenes is compared scene by scene
+        "per_scene": {"videos": [v["video_id"] for v in videos]} | {
+            measure: "".join(str(int(bool(x))) for x in spelled[way]) for measure, way in measured.items()},
     }
-    outcomes = {"loop": np.array([1] * scores["loop"]["hits"] + [0] * (n - scores["loop"]["hits"]), float),
+    outcomes = {"loop": np.array(spelled[measured["loop"]], float),
                 "board_where_readable": np.array([[b["judge_where_readable"]["both"], b["judge_where_readable"]["slots"]]
                                                   for b in boards], float)}
     return scores, outcomes
