@@ -34,12 +34,12 @@ tolerance:  # how far the run may move from the baseline (the same code on anoth
 committed:  # the default profile's results as committed (HEAD); the gate also checks dvc.lock against the tree
   metrics/planner.json:
     constrained.test_words.task_success: 100
-    free.test_words.task_success: 99  # issue 19's 99: 99.32 at 6 epochs (100.0 at 16; 95.25 naming letters, when
-    # 90 was the floor); the paper's blind GPT-2-medium scored 86.99
-    free.novel_test_words.task_success: 97  # issue 19's 97 on the 190 test words never seen in training: 98.95 (100.0)
-    free.simulator_spelled: 97  # 97.85: the free plans spelled in pybullet, colors copied from the scene (99.79 at 16
-    # epochs); issue 19's 95
-    free.videos_by_letters.repeated.valid_plans: 95  # 95.70 of the 93 test videos whose word repeats a letter (100.0)
+    free.test_words.task_success: 99  # issue 19's 99: 100.0 at 6 epochs with the texts the dataset lacks (99.32
+    # without them; 95.25 naming letters, when 90 was the floor); the paper's blind GPT-2-medium scored 86.99
+    free.novel_test_words.task_success: 97  # issue 19's 97 on the 190 test words never seen in training: 100.0 (98.95)
+    free.simulator_spelled: 97  # 100.0: the free plans spelled in pybullet, colors copied from the scene (97.85
+    # before the texts the dataset lacks); issue 19's 95
+    free.videos_by_letters.repeated.valid_plans: 95  # 100.0 of the 93 test videos whose word repeats a letter (95.70)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
     clean.inventory.exact_match: 97  # 99.44 filled up to six letters, on no test scene of either split (99.53 when it
@@ -57,9 +57,9 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
     held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000842 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
-    success.imagined_k8.success: 95  # 97.85 [96.10, 98.83]: the imagination check at K = 8, issue 20's 95 (96.14 with
-    # the acceptance by the word alone, the run before; the floor was 87 until the check passed 95)
+    success.imagined_k8.success: 95  # 97.42: the imagination check at K = 8, issue 20's 95 (96.57 before the
+    # planner's fix; the floor was 87 until the check passed 95)
     success.free_plan.success: {at_most: success.imagined_k8.success, margin: 2}  # non-inferiority: imagining
     # may not cost more than 2 points (9 of 466 scenes) against the greedy free plan. No gain is asked: the paired
-    # test found none (metrics/spell.json paired: 6 rescued / 3 lost, exact McNemar p = 0.51, the run before the judge)
+    # test finds a loss (metrics/spell.json paired: 0 rescued / 6 lost, p = 0.031; 98.71 against 97.42)
     seen.exact: 97  # 98.93: test scenes whose initial frame's OCR inventory is the scene's six objects exactly

@@ -87,6 +87,49 @@ def test_repeated_letters_are_moved_in_listing_order():
     assert blind[0] != blind[1]  # a blind planner's plan keeps its colors: it has no listing
 
 
+def _text_scene(text: str) -> list[Obj]:
+    listed = text.split("[SCENE]")[1].split("[SEP]")[0].split()
+    return [Obj(listed[i + 1], listed[i]) for i in range(0, len(listed), 2)]  # "F purple": letter, color
+
+
+def test_clutter_texts_list_more_objects_and_plan_among_them():
+    from collections import Counter
+
+    from seepp.core.grammar import parse_planner_sequence
+    from seepp.planner.corpus import clutter_texts
+
+    videos = synthetic_videos(10)
+    texts = clutter_texts(videos, 40, max_objects=12, seed=0)
+    assert texts == clutter_texts(videos, 40, max_objects=12, seed=0) != clutter_texts(videos, 40, 12, seed=1)
+    sizes = Counter()
+    for text in texts:
+        word, actions = parse_planner_sequence(text)
+        scene = _text_scene(text)
+        sizes[len(scene)] += 1
+        assert len(set(scene)) == len(scene)  # every object once
+        assert is_valid(word, actions) and all(a.obj in scene for a in actions)
+    assert min(sizes) >= 7 and max(sizes) == 12 and len(sizes) >= 4  # 1 to 6 more than a training scene's 6
+
+
+def test_repeat_texts_hold_a_letter_three_or_four_times_each_copy_its_own_object():
+    from collections import Counter
+
+    from seepp.core.grammar import parse_planner_sequence
+    from seepp.planner.corpus import repeat_texts
+
+    texts = repeat_texts(synthetic_videos(10), 40, seed=0)
+    repeats = Counter()
+    for text in texts:
+        word, actions = parse_planner_sequence(text)
+        scene = _text_scene(text)
+        count = max(Counter(word).values())
+        repeats[count] += 1
+        assert len(scene) == len(set(scene)) == 6
+        assert is_valid(word, actions) and all(a.obj in scene for a in actions)
+        assert len({a.obj for a in actions}) == 4  # four distinct objects moved, copies of one letter among them
+    assert set(repeats) == {3, 4}
+
+
 def test_the_corpus_is_in_canonical_letters():
     from seepp.core.grammar import parse_action, parse_planner_sequence
     from seepp.data.manifest import video_objects
@@ -174,9 +217,11 @@ def test_the_held_out_loss_is_reported_each_epoch_and_falls(tiny_planner):
 
 def test_a_tiny_planner_learns_to_write_parseable_plans(tiny_planner):
     from seepp.data.manifest import video_objects
+    from seepp.planner.corpus import CLUTTER_SHARE, REPEAT_SHARE
 
     planner, videos, info = tiny_planner
-    assert info["examples"] == 40 * 8  # every policy-valid order of each scene
+    orders = 40 * 8  # every policy-valid order of each scene, then the texts the dataset lacks
+    assert info["examples"] == orders + round(CLUTTER_SHARE * orders) + round(REPEAT_SHARE * orders) == 416
     assert planner.scene_aware
     # free decoding, the language model alone, has learned the grammar's templates ...
     free = [planner.plan(v["word"], video_objects(v), constrained=False)[0] for v in videos[:10]]

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
+from seepp.core.files import read_metrics
 from seepp.core.params import check_params
 from seepp.data.render import VideoJob, render_video
 from seepp.experiments.robustness import AXES, CONTROL, FONTS, STREAM, condition_words, conditions, render_condition
@@ -195,6 +196,30 @@ def test_the_suite_runs_on_tiny_trained_models_every_scene_counted(ci_dataset, c
     assert len(lines) == 2 + 4 and max(map(len, lines)) <= 80
     _check_page_in_chromium(write_page(metrics, tmp_path / "lost"), metrics, lost_pictures=1)
     assert json.loads(json.dumps(metrics, allow_nan=False))  # no NaN reaches the metrics file
+    _check_per_scene_outcomes_pair_two_runs(metrics)
+
+
+def _check_per_scene_outcomes_pair_two_runs(metrics: dict) -> None:
+    from seepp.experiments.robustness_compare import before_after, condition_rows, summary_lines
+
+    for row in condition_rows(metrics).values():
+        bits = row["per_scene"]
+        assert len(bits["videos"]) == len(bits["loop"]) == row["scenes"]
+        assert [bits[m].count("1") for m in ("loop", "free_plan", "symbolic")] == [
+            row[m]["hits"] for m in ("loop", "free_plan", "symbolic")]
+    same = before_after(metrics, metrics)
+    assert same["font-mild"]["loop"]["paired"]["p"] == 1.0 and same["font-mild"]["loop"]["scenes"] == 2
+    earlier = json.loads(json.dumps(metrics))  # a "before" that lost the control's first scene, spelled the
+    control = earlier["control"]["per_scene"]  # second, and never ran the first's font-mild scene
+    control["loop"] = "0" + "1"
+    font = earlier["axes"]["font"]["mild"]["per_scene"]
+    font["videos"], font["loop"] = font["videos"][1:], font["loop"][1:]
+    compared = before_after(earlier, metrics)
+    was = metrics["control"]["per_scene"]["loop"]
+    assert compared["control"]["loop"]["paired"]["first_only"] == (was[0] == "1")
+    assert compared["control"]["loop"]["paired"]["second_only"] == (was[1] == "0")
+    assert compared["font-mild"]["loop"]["scenes"] == 1  # paired by video id: only the scenes both ran
+    assert max(map(len, summary_lines(compared))) <= 80
 
 
 def _check_page_in_chromium(page_file: Path, metrics: dict, lost_pictures: int) -> None:
@@ -231,23 +256,64 @@ def test_the_docs_table_is_the_committed_runs():
     assert table in (REPO / "docs" / "robustness.md").read_text()
 
 
+def test_the_docs_before_after_tables_are_the_committed_runs():
+    """docs/robustness.md's before/after tables pair the committed runs scene by scene, never retyped: on the
+    tuning seeds, where the planner's fix was chosen, and on the suite's, where it is reported."""
+    from seepp.experiments.robustness_compare import before_after, markdown_lines
+
+    fixes, docs = REPO / "reports" / "robustness_fixes", (REPO / "docs" / "robustness.md").read_text()
+    tuning = json.loads((fixes / "planner_tuning_after.json").read_text())
+    compared = before_after(json.loads((fixes / "planner_tuning_before.json").read_text()), tuning)
+    assert compared == tuning["before_after"] and tuning["options"]["seeds"] == "tuning"
+    assert "\n".join(markdown_lines(compared)) in docs
+    before = json.loads((fixes / "planner_suite_before.json").read_text())
+    compared = before_after(before, read_metrics(REPO / "metrics" / "robustness.json"))  # per_scene: its sidecar
+    assert set(compared) == {"control", *(f"{a}-{s}" for a in AXES for s in ("mild", "strong"))}
+    assert "\n".join(markdown_lines(compared)) in docs
+
+
 def test_render_condition_writes_manifest_shaped_rows(default_params):
     params = {**default_params, "render": {**default_params["render"], "image_size": 64}}
     videos, frames = render_condition(AXES["light"]["strong"], check_params(params).data,
                                       check_params(params).render, "random", 2)
     assert [v["video_id"] for v in videos] == ["rlis00000", "rlis00001"] and frames.num_rows == 10
     assert {v["split_random"] for v in videos} == {"light-strong"}
+    tuning, tuning_frames = render_condition(AXES["light"]["strong"], check_params(params).data,
+                                             check_params(params).render, "random", 2, seeds="tuning")
+    assert [v["video_id"] for v in tuning] == ["rlist00000", "rlist00001"]  # its own scenes, named so
+    assert [v["word"] for v in tuning] != [v["word"] for v in videos]
 
 
 @pytest.mark.parametrize("args, fragment", [(["--axis", "fog"], "--axis 'fog': no such axis; the axes: font,"),
                                             (["--strength", "hard"], "--strength must be one of mild, strong"),
-                                            (["--scenes", "0"], "--scenes must be at least 1")])
+                                            (["--scenes", "0"], "--scenes must be at least 1"),
+                                            (["--seeds", "test"], "seeds"),
+                                            (["--before", "nowhere.json"], "--before nowhere.json: cannot read it")])
 def test_seepp_robust_refuses_bad_arguments_in_one_line(args, fragment):
     result = subprocess.run([sys.executable, "-m", "seepp.cli", "robust", *args], capture_output=True, text=True,
                             cwd=REPO, timeout=120)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
     assert fragment in line
+
+
+def test_seepp_robust_refuses_a_before_run_it_cannot_pair_before_rendering(tmp_path):
+    committed = json.loads((REPO / "metrics" / "robustness.json").read_text())
+    committed["control"].pop("per_scene", None)
+    cases = {"not-json.json": ("{", "--before {}: not JSON"), "other.json": ('{"a": 1}', "not a robustness run"),
+             "old.json": (json.dumps(committed), "the before run's control has no per-scene outcomes"),
+             "tuning.json": (json.dumps(committed | {"options": committed["options"] | {"seeds": "tuning"}}),
+                             "the before run is on the tuning seeds, this one on the suite seeds")}
+    # a committed metrics file is read with its sidecar, where the seeds (text) are kept
+    (tmp_path / "sidecar.about.json").write_text(json.dumps({"options": {"seeds": "tuning"}}))
+    cases["sidecar.json"] = (json.dumps(committed), "the before run is on the tuning seeds")
+    for name, (text, fragment) in cases.items():
+        (tmp_path / name).write_text(text)
+        result = subprocess.run([sys.executable, "-m", "seepp.cli", "robust", "--before", str(tmp_path / name)],
+                                capture_output=True, text=True, cwd=REPO, timeout=120)
+        assert result.returncode == 2 and "Traceback" not in result.stderr, name
+        (line,) = result.stderr.strip().splitlines()
+        assert fragment.format(tmp_path / name) in line, line
 
 
 def test_seepp_robust_help_names_every_axis():

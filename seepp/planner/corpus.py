@@ -1,12 +1,14 @@
 """The planner's training corpus: each training video's plan as text, with the same scenes
 in every order the scripted policy allows and with the color names permuted, written in
-each task's canonical letters (letters.py)."""
+each task's canonical letters (letters.py); and texts the dataset holds too few of: its
+scenes with more objects on the table, words with a letter three or four times."""
 
 from __future__ import annotations
 
 import random
 
-from seepp.core.grammar import COLORS, Action, Obj, execute_plan, parse_action, planner_sequence, scene_listing
+from seepp.core.grammar import (COLORS, WORD_LENGTH, Action, Obj, execute_plan, parse_action, planner_sequence,
+                                scene_listing)
 from seepp.core.policy import plan_actions, valid_orders
 from seepp.data.manifest import video_objects
 from seepp.planner.letters import canonical_alphabet, rename_action, rename_obj
@@ -65,3 +67,65 @@ def _canonical_text(word: str, plan: list[Action], scene: list[Obj] | None) -> s
     alphabet = canonical_alphabet(word, scene)
     return planner_sequence("".join(alphabet[letter] for letter in word), [rename_action(a, alphabet) for a in plan],
                             None if scene is None else [rename_obj(o, alphabet) for o in scene])
+
+
+# Texts the dataset lacks, as shares of the corpus above, and the most objects a clutter prompt lists: fixed
+# a priori (a table the camera shows with room between 12 letters), never tuned on the robustness suite's
+# scenes. Constants, not PlannerParams options, while seepp/core/params.py (every stage's dep) is unchanged:
+# options due with its next change, as `planner` is (docs/planner.md).
+CLUTTER_SHARE, REPEAT_SHARE, MAX_OBJECTS = 0.2, 0.1, 12
+
+
+def lacking_texts(videos: list[dict], n_corpus: int, seed: int = 0) -> list[str]:
+    """What a scene-aware corpus of n_corpus texts gains: clutter texts and repeated-letter texts."""
+    return (clutter_texts(videos, round(CLUTTER_SHARE * n_corpus), MAX_OBJECTS, seed)
+            + repeat_texts(videos, round(REPEAT_SHARE * n_corpus), seed))
+
+
+def _training_letters(videos: list[dict]) -> list[str]:
+    """The letters the training scenes show (the unseen split's lack F, J, Q, X; canonical letters hide them
+    from the model anyway, but a made-up text should not be the first to hold one)."""
+    return sorted({o.letter for video in videos for o in video_objects(video)})
+
+
+def _with_distractors(scene: list[Obj], extra: int, letters: list[str], rng: random.Random) -> list[Obj]:
+    """`scene` and `extra` more objects, each a color-letter pair it does not hold yet."""
+    pool = [Obj(color, letter) for letter in letters for color in COLORS if Obj(color, letter) not in scene]
+    return scene + rng.sample(pool, extra)
+
+
+def clutter_texts(videos: list[dict], n: int, max_objects: int, seed: int = 0) -> list[str]:
+    """n texts, each a training video's plan with 1 to max_objects - 6 more distractors in its prompt. Trained
+    on 6-object prompts alone, the planner never saw [SEP] anywhere but at one position and wrote no
+    parsable plan for 8 objects (the robustness suite's clutter axis)."""
+    rng = random.Random(f"clutter {seed}")
+    letters = _training_letters(videos)
+    texts = []
+    for _ in range(n):
+        video = videos[rng.randrange(len(videos))]
+        objects = video_objects(video)
+        scene = _with_distractors(objects, rng.randint(1, max_objects - len(objects)), letters, rng)
+        plan = in_listing_order([parse_action(text) for text in video["plan"]], scene)
+        texts.append(_canonical_text(video["word"], plan, scene))
+    return texts
+
+
+def repeat_texts(videos: list[dict], n: int, seed: int = 0) -> list[str]:
+    """n texts, each a word with one letter 3 or 4 times (each copy its own color, as the renderer makes
+    them) in a scene of the dataset's size, placed in a policy order drawn at random. The dataset's words
+    hold almost none, and the planner wrote valid plans for 16 % of them (the suite's repeats axis)."""
+    rng = random.Random(f"repeats {seed}")
+    letters = _training_letters(videos)
+    scene_size = len(video_objects(videos[0]))  # the dataset's (the planner knows no simulator: its layer)
+    texts = []
+    for _ in range(n):
+        count = rng.choice((3, 4))
+        repeated, other = rng.sample(letters, 2)
+        word = [repeated] * count + [other] * (WORD_LENGTH - count)
+        rng.shuffle(word)
+        colors = rng.sample(COLORS, WORD_LENGTH)  # distinct colors, so the copies are distinct objects
+        word_objects = tuple(Obj(color, letter) for color, letter in zip(colors, word))
+        scene = _with_distractors(list(word_objects), scene_size - WORD_LENGTH, letters, rng)
+        plan = in_listing_order(plan_actions(word_objects, rng.choice(valid_orders())), scene)
+        texts.append(_canonical_text("".join(word), plan, scene))
+    return texts

@@ -25,7 +25,7 @@ from seepp.core.grammar import COLORS, EOS, LETTERS, SEP, SPECIAL_TOKENS
 from seepp.core.params import PlannerParams
 from seepp.core.tracking import REGISTERED
 from seepp.nn import training
-from seepp.planner.corpus import training_texts
+from seepp.planner.corpus import lacking_texts, training_texts
 from seepp.planner.decoding import PAD, UNK
 
 # A capital letter not touching a lower-case one: the letters of "MATE", the "F" of
@@ -129,6 +129,8 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     torch.manual_seed(params.seed)
     rng = random.Random(params.seed)
     texts = training_texts(videos, params.scene_aware, params.augment_orders, params.recolorings, params.seed)
+    if params.scene_aware:
+        texts += lacking_texts(videos, len(texts), params.seed)
     if params.base_model:
         tokenizer, model = _base_model(params.base_model)
     else:
