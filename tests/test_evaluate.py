@@ -232,7 +232,10 @@ def test_a_whole_evaluation_pass(tiny_csm, tiny_ocr, monkeypatch):
         truth = read_sequences(tiny_csm["frames"], [test[i]], "keyframe").frames[0].permute(0, 2, 3, 1).numpy()
         first = imagine(tiny_csm["predictor"], truth[0], test[i]["task"], [parse_action(t) for t in test[i]["plan"]], 2, i)[0]
         assert (board["truth"] == truth[-1]).all() and (board["imagined"] == first[-1]).all()
-        assert board["read"] == tiny_ocr["reader"].read(first[-1:])[0].to_json()
+        # read among the evaluation's batch there, alone here: a confidence may differ in its last (4th) place
+        read, alone = dict(board["read"]), tiny_ocr["reader"].read(first[-1:])[0].to_json()
+        assert read.pop("slot_confidence") == pytest.approx(alone.pop("slot_confidence"), abs=2e-4)
+        assert read == alone
 
 
 class SloppyPlanner(TruthPlanner):
