@@ -263,6 +263,7 @@ stages:
       - seepp/ocr/model.py
       - seepp/ocr/paste.py
       - seepp/ocr/train.py
+      - seepp/ocr/world_shift.py
       - seepp/sim/__init__.py
       - seepp/sim/camera.py
       - seepp/sim/geometry.py

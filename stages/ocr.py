@@ -3,9 +3,12 @@
 The loop's reader. Trained on the ground-truth frames of the random split's training videos that are
 on no test side of either split (the unseen split's test videos hold every F, J, Q, X the dataset
 shows), and on data/sides' reader scenes, fresh scenes of words outside the dataset that hold those
-letters: it reads all 26 having seen no test scene. The epoch kept is the one that reads the
-validation sides best; it is scored on the random split's test keyframes.
+letters: it reads all 26 having seen no test scene. Half its frames are shifted in the image (a camera
+nearer, farther or moved, a table of another hue: seepp.ocr.world_shift). The epoch kept is the one that
+reads the validation sides best; it is scored on the random split's test keyframes.
 """
+
+from dataclasses import asdict
 
 import pyarrow as pa
 
@@ -22,6 +25,7 @@ from seepp.ocr.evaluate import evaluate
 from seepp.ocr.model import OcrReader
 from seepp.ocr.paste import CopyPainter, copy_sources
 from seepp.ocr.train import train_ocr
+from seepp.ocr.world_shift import WorldShift
 
 
 def main():
@@ -34,14 +38,15 @@ def main():
     with tracked_run("ocr", {"seed": params.seed, "ocr": as_mapping(ocr_params)}) as run:
         videos = train + reader_videos
         training_frames = frame_set(pa.concat_tables([frames, reader_frames]), videos)
+        shift = WorldShift()
         training = train_ocr(training_frames, ocr_params, OCR_DIR, run,
                              paint=CopyPainter(copy_sources(videos, training_frames), ocr_params),
-                             validation=validation_keyframes(SIDES_DIR))
+                             validation=validation_keyframes(SIDES_DIR), shift=shift)
         test_keyframes = frame_set(frames, test, keyframes_only=True)
         metrics, blur_curve = evaluate(OcrReader(OCR_DIR), test_keyframes, ocr_params.eval_blur_sigmas)
         metrics = {"evaluated_on": f"random split, test keyframes ({len(test)} videos, {len(test_keyframes)} frames)",
                    **metrics, "training": {"videos": len(train), "reader_side_videos": len(reader_videos),
-                                           **training}}
+                                           "world_shift": asdict(shift), **training}}
         run.log_model(OCR_DIR, "ocr")
         run.log_metrics(metrics)
     write_metrics(OCR_METRICS, metrics, first=("clean",))

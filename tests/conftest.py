@@ -138,13 +138,15 @@ def tiny_ocr(ci_dataset, ci_params, tmp_path_factory):
     from seepp.ocr.model import OcrReader
     from seepp.ocr.paste import CopyPainter, copy_sources
     from seepp.ocr.train import train_ocr
+    from seepp.ocr.world_shift import WorldShift
 
     train, test = train_test(read_videos(ci_dataset).to_pylist(), "random")
     frames = read_frames(ci_dataset)
     out = tmp_path_factory.mktemp("ocr")
     data = frame_set(frames, train)
     params = check_params(ci_params).ocr
-    summary = train_ocr(data, params, out, show_progress=False, paint=CopyPainter(copy_sources(train, data), params))
+    summary = train_ocr(data, params, out, show_progress=False, paint=CopyPainter(copy_sources(train, data), params),
+                        shift=WorldShift())
     return {"dir": out, "reader": OcrReader(out), "frames": frames, "train": train, "test": test, "summary": summary}
 
 

@@ -358,3 +358,82 @@ def test_copies_are_seeded_and_leave_the_share_alone(final_copies):
     assert not torch.equal(one, images[final])
     assert torch.equal(paste_copies(*args, torch.Generator().manual_seed(5), replace(OcrParams(), copy_share=0.0)),
                        images[final])
+
+
+def _blob_targets(centres: list[tuple[float, float]]) -> tuple[torch.Tensor, dict]:
+    """A dark frame with a Gaussian blob at each place (4 slots, then letters), and OCR targets naming them."""
+    from seepp.ocr.train import where_targets
+
+    rows, cols = torch.meshgrid(torch.arange(64.0), torch.arange(64.0), indexing="ij")
+    image = sum(torch.exp(-((rows - r) ** 2 + (cols - c) ** 2) / 2) for r, c in centres)
+    at = torch.tensor([centres])
+    n = len(centres)
+    targets = {"centres": at, "glyph_valid": torch.ones(1, n, dtype=torch.bool),
+               "letters": torch.tensor([[ocr_model.EMPTY_LETTER] * 4 + [0] * (n - 4)]),
+               "heat": torch.zeros(1, ocr_model.HEAT_CELLS, ocr_model.HEAT_CELLS),
+               "heat_valid": torch.tensor([True]), "where": where_targets(at[:, :4])}
+    return image.expand(1, 3, 64, 64).clone(), targets
+
+
+def test_a_world_shift_moves_each_place_with_its_pixels():
+    """The OCR's camera augmentation (seepp.ocr.world_shift): after a zoom and a move, each blob's peak is where
+    its target now says, the heat map marks the letters' new cells, and a letter moved out of the frame is dropped."""
+    from seepp.ocr.world_shift import WorldShift
+
+    places = [(20.0, 14.0), (20.0, 25.0), (20.0, 36.0), (20.0, 47.0), (40.0, 30.0), (50.0, 10.0), (62.0, 60.0)]
+    image, targets = _blob_targets(places)
+    shifted, moved = WorldShift(share=1.0, zoom=1.3, shift_px=3.0, table_share=0.0, light_share=0.0)(
+        image, targets, torch.Generator().manual_seed(1))
+    assert not torch.equal(moved["centres"], targets["centres"])
+    peaks = []
+    for (r, c), kept in zip(moved["centres"][0].tolist(), moved["glyph_valid"][0].tolist()):
+        if not kept:
+            assert not (-0.5 <= r < 63.5 and -0.5 <= c < 63.5)
+            continue
+        r0, c0 = round(r), round(c)
+        if not (2 <= r0 <= 61 and 2 <= c0 <= 61):
+            continue  # too near the edge for a 5x5 window
+        window = shifted[0, 0, r0 - 2:r0 + 3, c0 - 2:c0 + 3]
+        peak = torch.nonzero(window == window.max())[0] + torch.tensor([r0 - 2, c0 - 2])
+        peaks.append(peak.tolist())
+        assert abs(peak[0] - r) <= 0.75 and abs(peak[1] - c) <= 0.75
+    assert len(peaks) >= 6  # the corner letter may leave the frame or lie at its edge, the rest stay
+    cells = {ocr_model.heat_cell(r, c) for (r, c), kept in zip(moved["centres"][0, 4:].tolist(),
+                                                              moved["glyph_valid"][0, 4:].tolist()) if kept}
+    assert {tuple(x) for x in torch.nonzero(moved["heat"][0]).tolist()} == cells
+
+
+def test_a_world_shift_leaves_the_frames_it_does_not_choose_to_the_bit(ci_dataset):
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.ocr.train import _targets
+    from seepp.ocr.world_shift import WorldShift
+
+    data = frame_set(read_frames(ci_dataset), read_videos(ci_dataset).to_pylist()[:3], keyframes_only=True)
+    images, targets = images_to_tensor(data.images), _targets(data)
+    unchosen = WorldShift(share=0.0, table_share=0.0, light_share=0.0)
+    same, same_targets = unchosen(images, targets, torch.Generator().manual_seed(0))
+    assert torch.equal(same, images) and all(torch.equal(same_targets[k], targets[k]) for k in targets)
+    moved, _ = replace(unchosen, share=1.0)(images, targets, torch.Generator().manual_seed(0))
+    assert not torch.equal(moved, images)
+
+
+def test_a_table_turned_in_hue_keeps_its_letters_colors(ci_dataset):
+    """On rendered frames: the table (the frame's median color) turns by the angle drawn, saturated letter
+    pixels keep their color, so the color classifier's labels stay right."""
+    from seepp.data.manifest import read_frames, read_videos
+    from seepp.ocr.world_shift import hue_rotation, turn_table_hue
+
+    data = frame_set(read_frames(ci_dataset), read_videos(ci_dataset).to_pylist()[:2], keyframes_only=True)
+    images = images_to_tensor(data.images)
+    generator = torch.Generator().manual_seed(5)
+    angles = ((torch.rand(len(images), generator=generator) * 2 - 1) * torch.pi
+              * (torch.rand(len(images), generator=generator) < 1.0))
+    turned = turn_table_hue(images, 1.0, 0.08, torch.Generator().manual_seed(5))
+    table = images.flatten(2).median(-1).values
+    expected = torch.einsum("bij,bj->bi", hue_rotation(angles), table)
+    assert torch.allclose(turned.flatten(2).median(-1).values, expected, atol=0.02)
+    saturated = (images.max(1).values - images.min(1).values) > 0.4  # the letters' pixels
+    assert saturated.sum() > 100
+    assert (turned - images).abs().max(1).values[saturated].max() < 0.02
+    assert torch.allclose(hue_rotation(torch.tensor([2 * torch.pi / 3])) @ torch.tensor([1.0, 0.0, 0.0]),
+                          torch.tensor([[0.0, 1.0, 0.0]]), atol=1e-6)  # a third of a turn: red to green

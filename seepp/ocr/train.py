@@ -30,6 +30,13 @@ class BatchPainter(Protocol):
                  slot_centres: torch.Tensor, generator: torch.Generator) -> torch.Tensor: ...
 
 
+class BatchShift(Protocol):
+    """Moves a batch's pixels and its targets with them (`seepp.ocr.world_shift.WorldShift`)."""
+
+    def __call__(self, images: torch.Tensor, targets: dict[str, torch.Tensor],
+                 generator: torch.Generator) -> tuple[torch.Tensor, dict[str, torch.Tensor]]: ...
+
+
 def _targets(data: FrameSet) -> dict[str, torch.Tensor]:
     """Per frame: the 4 slots' classes and positions, up to 6 off-board letters' classes and
     positions (padded; `glyph_valid` says which are real), and the letter heat map."""
@@ -109,9 +116,11 @@ def validation_score(net: ocr_model.OcrNet, data: FrameSet, device) -> float:
 
 
 def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, show_progress: bool = True,
-              paint: BatchPainter | None = None, validation: FrameSet | None = None) -> dict:
-    """Train on `data` (augmented per batch, on the CPU, after `paint` draws over it) and save to out_dir/ocr.pt: the last epoch's weights, or with `validation` (keyframes)
-    the epoch that reads them best. The network trains on CUDA where torch sees a GPU."""
+              paint: BatchPainter | None = None, validation: FrameSet | None = None,
+              shift: BatchShift | None = None) -> dict:
+    """Train on `data` (augmented per batch, on the CPU, after `paint` draws over it and `shift` moves it)
+    and save to out_dir/ocr.pt: the last epoch's weights, or with `validation` (keyframes) the epoch that
+    reads them best. The network trains on CUDA where torch sees a GPU."""
     from seepp.core.progress import progress_bar
 
     torch.manual_seed(params.seed)
@@ -133,8 +142,11 @@ def train_ocr(data: FrameSet, params: ReaderParams, out_dir: Path, run=None, sho
                 batch = order[start:start + params.batch_size]
                 inputs = images[batch] if paint is None else paint(
                     images[batch], batch, images, targets["centres"][batch, :N_SLOTS], generator)
+                batch_targets = {k: v[batch] for k, v in targets.items()}
+                if shift is not None:
+                    inputs, batch_targets = shift(inputs, batch_targets, generator)
                 inputs = augment(inputs, generator, params.blur_max, params.noise_max)
-                parts = training_loss(net, inputs.to(device), {k: v[batch].to(device) for k, v in targets.items()},
+                parts = training_loss(net, inputs.to(device), {k: v.to(device) for k, v in batch_targets.items()},
                                       generator, locator_frames=params.locator_frames)
                 optimizer.zero_grad()
                 parts["total"].backward()
