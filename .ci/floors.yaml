@@ -42,24 +42,25 @@ committed:  # the default profile's results as committed (HEAD); the gate also c
     free.videos_by_letters.repeated.valid_plans: 95  # 100.0 of the 93 test videos whose word repeats a letter (95.70)
   metrics/ocr.json:
     clean.board.occupied_slots.both: 95  # the letters on the board (empty slots, half of all, left out)
-    clean.inventory.exact_match: 97  # 99.44 filled up to six letters, on no test scene of either split (99.53 when it
-    # trained on the unseen split's; 98.37 before; 94.59 with 4 px heat cells, 5 epochs): what the loop starts from
+    clean.inventory.exact_match: 97  # 99.06 with its world shifted in training (99.44 before), filled up to six
+    # letters, on no test scene of either split (99.53 when it trained on the unseen split's; 98.37 before; 94.59
+    # with 4 px heat cells, 5 epochs): what the loop starts from
   metrics/judge.json:  # the independent judge on the validation sides' true keyframes, before it reads any imagined frame
     validation.random.occupied_slots.both: 99  # 100.0 of 1000 board letters
     validation.unseen.occupied_slots.both: 99  # 99.7 of 1000, F J Q X learned from its own fresh scenes
   metrics/video.json:  # the default model, ecsm_copy, on the random split
-    ocr_vs_plan.final_board.by_judge.both: 96  # the headline: 96.83 of 3728 slots by the judge (its ceiling on the
-    # true final keyframes 100.0; the OCR, the loop's copy-trained reader, 99.28); issue 43's target is 98
+    ocr_vs_plan.final_board.by_judge.both: 96  # the headline: 97.05 of 3728 slots by the judge (its ceiling on the
+    # true final keyframes 99.95; the OCR, the loop's copy-trained reader, 99.2); issue 43's target is 98
     readers.ground_truth_final.by_judge.both: 99  # the judge's ceiling: 100.0 of 1864 true final-board slots
-    final_frame_letter.accuracy: 90  # ecsm_copy by the OCR: 99.28 over 3728 slots; chance 1 in 26
+    final_frame_letter.accuracy: 90  # ecsm_copy by the OCR: 99.25 over 3728 slots; chance 1 in 26
     ocr_vs_plan.per_keyframe.3.both: 60  # the final imagined keyframe, letter & color against the plan (issue 14's bar)
     image_vs_truth.mean_over_samples.ssim: 0.862  # copying the initial frame as every keyframe scores 0.861 (ecsm_copy 0.956)
   metrics/train.json:  # its 16 held-out training-split videos, imagined from their first frame
     held_out.rollout_mse: {below: held_out.copy_initial_mse, by: 0.5}  # 0.000842 against copying's 0.006399
   metrics/spell.json:  # the see-plan-predict-act loop on the random split's 466 test scenes, from pixels
-    success.imagined_k8.success: 95  # 97.42: the imagination check at K = 8, issue 20's 95 (96.57 before the
-    # planner's fix; the floor was 87 until the check passed 95)
+    success.imagined_k8.success: 95  # 98.28: the imagination check at K = 8, issue 20's 95 (97.42 before the OCR's
+    # world shift, 96.57 before the planner's fix; the floor was 87 until the check passed 95)
     success.free_plan.success: {at_most: success.imagined_k8.success, margin: 2}  # non-inferiority: imagining
     # may not cost more than 2 points (9 of 466 scenes) against the greedy free plan. No gain is asked: the paired
-    # test finds a loss (metrics/spell.json paired: 0 rescued / 6 lost, p = 0.031; 98.71 against 97.42)
-    seen.exact: 97  # 98.93: test scenes whose initial frame's OCR inventory is the scene's six objects exactly
+    # test finds none (metrics/spell.json paired: 0 rescued / 2 lost, p = 0.5; 98.71 against 98.28)
+    seen.exact: 97  # 98.07: test scenes whose initial frame's OCR inventory is the scene's six objects exactly
