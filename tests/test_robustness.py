@@ -256,18 +256,21 @@ def test_the_docs_table_is_the_committed_runs():
     assert table in (REPO / "docs" / "robustness.md").read_text()
 
 
-def test_the_docs_before_after_tables_are_the_committed_runs():
+@pytest.mark.parametrize("fix, suite_after", [("planner", "ocr_suite_before.json"), ("ocr", None)])
+def test_the_docs_before_after_tables_are_the_committed_runs(fix, suite_after):
     """docs/robustness.md's before/after tables pair the committed runs scene by scene, never retyped: on the
-    tuning seeds, where the planner's fix was chosen, and on the suite's, where it is reported."""
+    tuning seeds, where a fix was chosen, and on the suite's, where it is reported (against the run that
+    followed it: the next fix's run before, or the committed metrics/robustness.json for the last)."""
     from seepp.experiments.robustness_compare import before_after, markdown_lines
 
     fixes, docs = REPO / "reports" / "robustness_fixes", (REPO / "docs" / "robustness.md").read_text()
-    tuning = json.loads((fixes / "planner_tuning_after.json").read_text())
-    compared = before_after(json.loads((fixes / "planner_tuning_before.json").read_text()), tuning)
+    tuning = json.loads((fixes / f"{fix}_tuning_after.json").read_text())
+    compared = before_after(json.loads((fixes / f"{fix}_tuning_before.json").read_text()), tuning)
     assert compared == tuning["before_after"] and tuning["options"]["seeds"] == "tuning"
     assert "\n".join(markdown_lines(compared)) in docs
-    before = json.loads((fixes / "planner_suite_before.json").read_text())
-    compared = before_after(before, read_metrics(REPO / "metrics" / "robustness.json"))  # per_scene: its sidecar
+    before = json.loads((fixes / f"{fix}_suite_before.json").read_text())
+    after = read_metrics(fixes / suite_after if suite_after else REPO / "metrics" / "robustness.json")
+    compared = before_after(before, after)  # per_scene: in the committed metrics' sidecar
     assert set(compared) == {"control", *(f"{a}-{s}" for a in AXES for s in ("mild", "strong"))}
     assert "\n".join(markdown_lines(compared)) in docs
 
