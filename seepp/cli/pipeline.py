@@ -252,14 +252,19 @@ def pull():
 @app.command(short_help="Write the workspace's models into remote/ (then commit it).",
              epilog=example("seepp bundle && git add remote dvc.lock"))
 def bundle():
-    """After a retraining on the default profile: push the models dvc.lock names to remote/ and remove the
-    objects there it no longer names, so the bundle holds one run's models; beside them, the MLflow runs that
-    made them (remote/runs.json.gz). Commit remote/ with dvc.lock."""
+    """After a retraining on the default profile or an ablation: push the models dvc.lock names to remote/, and
+    each saved run's own models (reports/runs/, so `seepp rejudge` re-reads it without retraining), and remove
+    the objects there none of them names; beside them, the MLflow runs that made the workspace's models
+    (remote/runs.json.gz). Commit remote/ with dvc.lock."""
     from seepp.experiments.bundle import bundle as bundle_models
     from seepp.experiments.bundled_runs import RUNS_FILE, export_runs
 
     done = bundle_models(Path.cwd())
-    typer.echo(f"remote/: {done['objects']} objects for {', '.join(done['stages'])}; {done['removed']} removed")
+    typer.echo(f"remote/: {done['objects']} objects for {', '.join(done['stages'])} and the saved runs; "
+               f"{done['removed']} removed")
+    if done["runs_without_models"]:
+        typer.echo(f"saved runs whose models are not in this clone's cache (re-reading them retrains them): "
+                   f"{', '.join(done['runs_without_models'])}", err=True)
     typer.echo(f"{RUNS_FILE}: the {export_runs(Path.cwd())} MLflow runs that made them (with `seepp pull`, they travel)")
 
 

@@ -74,6 +74,29 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
         raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
 
 
+@app.command(short_help="Re-read saved runs with this clone's judge and OCR, retraining nothing.",
+             epilog=example("seepp rejudge --runs csm-random,ecsm_copy-unseen"))
+def rejudge(runs: str = typer.Option(None, help="saved runs (reports/runs/NAME), comma-separated; default: all")):
+    """Each run `seepp ablate` saved, read again by this clone's readers (the judge, the OCR): its own models
+    (from the DVC cache or remote/) in a scratch workspace with this clone's code, data and readers, where
+    `evaluate` and `spell` alone run again; then the report. A run whose models are kept nowhere is refused
+    (`seepp ablate` retrains it)."""
+    from seepp.core.paths import RUNS_DIR
+    from seepp.experiments.rejudge import rejudge_run
+    from seepp.report.report import write_report
+
+    saved = sorted(p.name for p in (Path.cwd() / RUNS_DIR).glob("*") if (p / "dvc.lock").is_file())
+    names = runs.split(",") if runs else saved
+    unknown = [name for name in names if name not in saved]
+    if unknown or not names:
+        raise SeeppError(f"no saved run {', '.join(unknown) or '(none here)'} in {RUNS_DIR}/; saved: {', '.join(saved) or 'none'}")
+    for name in names:
+        rejudge_run(Path.cwd(), name, lambda line: typer.echo(line, err=True))
+        typer.echo(f"{RUNS_DIR / name}: read again by this clone's readers")
+    found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
+    typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
+
+
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
              short_help="Run the DVC pipeline, a profile's params checked first.",
              epilog=example("seepp repro",
