@@ -31,7 +31,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/policy.py
       - seepp/core/progress.py
@@ -69,7 +68,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/policy.py
       - seepp/core/progress.py
@@ -112,7 +110,6 @@ stages:
       - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
       - seepp/core/tracking.py
@@ -144,7 +141,6 @@ stages:
       - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/policy.py
       - seepp/core/progress.py
@@ -190,7 +186,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/plans.py
       - seepp/core/progress.py
@@ -240,7 +235,6 @@ stages:
       - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/progress.py
       - seepp/core/registry.py
@@ -297,7 +291,6 @@ stages:
       - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/progress.py
       - seepp/core/registry.py
@@ -348,7 +341,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/progress.py
       - seepp/core/registry.py
@@ -467,7 +459,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/progress.py
       - seepp/core/registry.py
@@ -560,7 +551,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/plans.py
       - seepp/core/progress.py
@@ -642,7 +632,6 @@ stages:
       - seepp/core/mlflow_store.py
       - seepp/core/numbers.py
       - seepp/core/options.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/registry.py
       - seepp/core/stats.py

@@ -19,7 +19,6 @@ stages:
       - seepp/core/numbers.py
       - seepp/core/options.py
       - seepp/core/palette.py
-      - seepp/core/params.py
       - seepp/core/paths.py
       - seepp/core/plans.py
       - seepp/core/policy.py

@@ -44,6 +44,24 @@ def test_every_field_has_a_doc():
     walk(Params)
 
 
+def test_the_schema_holds_fields_and_checks_so_a_stage_reads_only_values_dvc_tracks():
+    """seepp/core/params.py is no code dep of the stages (seepp.experiments.deps.SCHEMA) but of those whose
+    results its code decides: a method or property beyond the checks would be logic a result hangs on."""
+    from seepp.experiments.deps import SCHEMA_LOGIC
+
+    def members(cls):
+        own = {name for name, value in vars(cls).items() if callable(value) or isinstance(value, property)}
+        found = {f"{cls.__name__}.{name}" for name in own - {"__post_init__", "__init__", "__repr__", "__eq__",
+                                                                "__hash__", "__setattr__", "__delattr__"}}
+        for f in fields(cls):
+            if is_dataclass(f.default):
+                found |= members(type(f.default))
+        return found
+
+    assert members(Params) == {"VideoParams.run_epochs"}  # used by the video training alone
+    assert SCHEMA_LOGIC == ("stages/params.py", "stages/train.py")
+
+
 def test_params_yaml_is_written_from_the_options_with_their_docs_as_comments():
     text = (REPO / "params.yaml").read_text()
     assert text == params_yaml(), "params.yaml differs from seepp.core.params.params_yaml(): write it from there"

@@ -17,6 +17,13 @@ import yaml
 
 CODE_ROOTS = ("seepp/", "stages/")  # deps in git; the rest (data/, models/, metrics/) are other stages' outs
 VERSION_ONLY = "seepp/__init__.py"  # the package's version string: not a dependency of any result
+# params.yaml's schema: what a stage reads of it are the values there, which DVC tracks key by key (each
+# stage's `params:`), so adding an option re-runs the stages that read its section, not every stage. It stays
+# a dep of the scripts whose results its code decides: the params stage (its checks) and the video training
+# (VideoParams.run_epochs). tests/test_params.py holds params.yaml to every option's default and the schema's
+# classes to fields, checks and that one property, so no other result can hang on its code.
+SCHEMA = "seepp/core/params.py"
+SCHEMA_LOGIC = ("stages/params.py", "stages/train.py")
 
 
 def module_file(root: Path, name: str) -> Path | None:
@@ -90,6 +97,8 @@ def code_deps(root: Path, stage: dict) -> list[str]:
     """The code a stage runs, as dvc.yaml names it: its script first, then seepp's files in order."""
     script = stage_script(stage)
     files = {p.relative_to(root).as_posix() for p in closure(root, root / script)} - {script, VERSION_ONLY}
+    if script not in SCHEMA_LOGIC:
+        files.discard(SCHEMA)
     return [script, *sorted(files)]
 
 
