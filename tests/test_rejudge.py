@@ -145,6 +145,13 @@ def test_a_new_judge_reads_a_saved_run_from_its_bundled_models_and_nothing_retra
     assert not (project / "outputs" / "rejudge" / "csm-random").exists()
 
 
+def test_a_clone_whose_judge_is_not_its_locks_is_refused_before_anything_runs(project):
+    (project / "models" / "judge" / "w").write_text("a judge nobody locked")
+    with pytest.raises(SeeppError, match=r"not what its dvc.lock says \(judge\)"):
+        rejudge_run(project, "csm-random", lambda line: None)
+    assert not (project / "outputs").exists()
+
+
 def test_a_run_whose_models_are_kept_nowhere_is_refused_and_left_as_it_was(project):
     before = {p: p.read_bytes() for p in (project / "reports/runs").rglob("*") if p.is_file()}
     shutil.rmtree(project / ".dvc" / "cache")  # and nothing bundled

@@ -119,8 +119,10 @@ def _own_stages(root: Path, name: str, saved_lock: dict, here_lock: dict) -> lis
     makers = [stage for stage, entry in pipeline_stages(root).items()
               if set(output_paths(entry)) & {path.as_posix() for path in SHARED_INPUTS}]
     status = _dvc(root, "status", "--json", *makers)  # and every stage upstream of them
-    if status.returncode or changed(json.loads(status.stdout or "{}")):
-        raise SeeppError("this clone's data or readers are not what its dvc.lock says: `dvc repro judge ocr` first")
+    stale = ["dvc status failed"] if status.returncode else changed(json.loads(status.stdout or "{}"))
+    if stale:
+        raise SeeppError(f"this clone's data or readers are not what its dvc.lock says ({', '.join(stale)}): "
+                         f"`seepp pull` brings the readers, `dvc repro judge ocr` the rest")
     return own
 
 
