@@ -119,6 +119,7 @@ def trained(root):
 
 def test_a_new_judge_reads_a_saved_run_from_its_bundled_models_and_nothing_retrains(project, git):
     lock_before = yaml.safe_load((project / "reports/runs/csm-random/dvc.lock").read_text())["stages"]
+    params_before = (project / "reports/runs/csm-random/params.yaml").read_text()
     assert read(project, "metrics/video.json") == {"model": "csm", "split": "random", "video": "video of csm",
                                                     "judge": "judge v1"}
     done = bundle(project)  # the saved run's own models into remote/ beside the workspace's
@@ -140,7 +141,8 @@ def test_a_new_judge_reads_a_saved_run_from_its_bundled_models_and_nothing_retra
     assert lock["judge"] == here["judge"] != lock_before["judge"]
     judge_dep = next(dep for dep in lock["evaluate"]["deps"] if dep["path"] == "models/judge")
     assert judge_dep["md5"] == here["judge"]["outs"][0]["md5"]
-    assert yaml.safe_load((project / "reports/runs/csm-random/params.yaml").read_text())["model"] == "csm"
+    assert (project / "reports/runs/csm-random/params.yaml").read_text() == params_before  # nothing to change
+    assert json.loads((project / "reports/runs/csm-random/metrics/headline.json").read_text())  # from the new numbers
     assert origin["rejudged"]["commit"] == git("rev-parse", "HEAD")
     assert not (project / "outputs" / "rejudge" / "csm-random").exists()
 

@@ -30,13 +30,13 @@ from seepp.experiments.ablation import ORIGIN, RUN_FILES
 from seepp.experiments.bundle import READERS, REMOTE_DIR, cache_dir, object_names, object_path, run_models
 from seepp.experiments.deps import output_paths, pipeline_stages
 from seepp.experiments.workspaces import git_output, sync_workspace
+from seepp.report.headline import HEADLINE_METRICS, write_headline
 
 READING_STAGES = ("evaluate", "spell")  # the stages that read a run's models, run again here
 # params.yaml sections the reading stages and the readers' stages use: this clone's, not the run's
 READING_PARAMS = ("evaluate", "spell", "ocr", "judge", "sides")
 SHARED_INPUTS = (MANIFEST_DIR, *READERS)  # this clone's, as its dvc.lock names them
 SCRATCH = Path("outputs/rejudge")
-REWRITTEN = ("metrics/headline.json",)  # a saved run's file the report writes from the rest: not carried over
 
 
 def stores(root: Path) -> list[Path]:
@@ -134,12 +134,14 @@ def _scratch(root: Path, saved: Path, params: dict, saved_lock: dict, own: list[
         shutil.copytree(root / path, work / path, copy_function=os.link)
     for path, md5 in run_models({stage: saved_lock[stage] for stage in own}).items():
         place_output(stores(root), md5, work / path)
-    (work / PARAMS_FILE).write_text(yaml.safe_dump(params, sort_keys=False))
+    saved_text = (saved / PARAMS_FILE).read_text()
+    same = yaml.safe_load(saved_text) == params  # the run's own file, comments and all, where nothing changed
+    (work / PARAMS_FILE).write_text(saved_text if same else yaml.safe_dump(params, sort_keys=False))
     here = yaml.safe_load((root / "dvc.lock").read_text())
     here["stages"] = {stage: saved_lock[stage] if stage in own else entry for stage, entry in here["stages"].items()}
     (work / "dvc.lock").write_text(yaml.safe_dump(here, sort_keys=False))
     for path in sorted((saved / "metrics").rglob("*")):  # what the run's own stages wrote comes along
-        if path.is_file() and path.relative_to(saved).as_posix() not in REWRITTEN:
+        if path.is_file() and path.relative_to(saved) != HEADLINE_METRICS:  # written afresh from the new numbers
             (work / path.relative_to(saved)).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, work / path.relative_to(saved))
     return work
@@ -156,6 +158,7 @@ def _replace_saved(saved: Path, work: Path, origin: dict) -> None:
         elif source.is_file():
             (partial / entry).parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(source, partial / entry)
+    write_headline(partial, HEADLINE_METRICS)
     write_json(partial / ORIGIN, origin)
     shutil.rmtree(old, ignore_errors=True)
     saved.replace(old)
