@@ -62,7 +62,7 @@ def object_names(store: Path, md5: str) -> set[str] | None:
 
 def cache_dir(root: Path) -> Path:
     """The clone's DVC cache (`dvc cache dir`; .dvc/cache unless configured)."""
-    shown = _dvc(root, "cache", "dir")
+    shown = run_dvc(root, "cache", "dir")
     return Path(shown.stdout.strip()) if shown.returncode == 0 and shown.stdout.strip() else root / ".dvc" / "cache"
 
 
@@ -86,7 +86,7 @@ def keep_saved_runs(root: Path) -> tuple[set[str], list[str]]:
     return keep, sorted(set(without))
 
 
-def _dvc(root: Path, *args: str) -> subprocess.CompletedProcess:
+def run_dvc(root: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "dvc", *args], cwd=root, capture_output=True, text=True)
 
 
@@ -98,7 +98,7 @@ def _failed(what: str, result: subprocess.CompletedProcess) -> SeeppError:
 def pull(root: Path) -> list[str]:
     """Fetch the bundled models into models/ (md5-checked by DVC); -> the stages whose outputs came."""
     stages = model_stages(root)
-    result = _dvc(root, "pull", "--remote", REMOTE, *stages)
+    result = run_dvc(root, "pull", "--remote", REMOTE, *stages)
     if result.returncode != 0:
         raise _failed(f"dvc pull --remote {REMOTE}", result)
     return stages
@@ -107,16 +107,8 @@ def pull(root: Path) -> list[str]:
 def _named_objects(root: Path, stages: list[str]) -> set[str]:
     """The remote's object names (md5, a directory's with .dir) that dvc.lock's outputs of `stages` need."""
     lock = yaml.safe_load((root / "dvc.lock").read_text())["stages"]
-    names = set()
-    for stage in stages:
-        for out in lock[stage].get("outs", []):
-            if not out["path"].startswith("models/"):
-                continue
-            names.add(out["md5"])
-            if out["md5"].endswith(".dir"):
-                listing = root / REMOTE_DIR / "files" / "md5" / out["md5"][:2] / out["md5"][2:]
-                names |= {entry["md5"] for entry in json.loads(listing.read_text())}
-    return names
+    return set().union(*(object_names(root / REMOTE_DIR, out["md5"]) or {out["md5"]} for stage in stages
+                         for out in lock[stage].get("outs", []) if out["path"].startswith("models/")))
 
 
 def bundle(root: Path) -> dict:
@@ -124,13 +116,13 @@ def bundle(root: Path) -> dict:
     can be re-read without retraining), then drop every object there that none of them names; -> files
     kept and removed, and the saved runs whose models were nowhere."""
     stages = model_stages(root)
-    result = _dvc(root, "push", "--remote", REMOTE, *stages)
+    result = run_dvc(root, "push", "--remote", REMOTE, *stages)
     if result.returncode != 0:
         raise _failed(f"dvc push --remote {REMOTE}", result)
     saved, without = keep_saved_runs(root)
     keep = _named_objects(root, stages) | saved
     removed = 0
-    for path in sorted((root / REMOTE_DIR / "files" / "md5").glob("*/*")):
+    for path in sorted((root / REMOTE_DIR / OBJECTS).glob("*/*")):
         if path.parent.name + path.name not in keep:
             path.unlink()
             removed += 1

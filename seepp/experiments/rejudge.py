@@ -27,7 +27,7 @@ from seepp.core.params import check_params
 from seepp.core.paths import MANIFEST_DIR, PARAMS_FILE, RUNS_DIR
 from seepp.core.tracking import tracking_uri
 from seepp.experiments.ablation import ORIGIN, RUN_FILES
-from seepp.experiments.bundle import READERS, REMOTE_DIR, cache_dir, object_names, object_path, run_models
+from seepp.experiments.bundle import READERS, REMOTE_DIR, cache_dir, object_names, object_path, run_dvc, run_models
 from seepp.experiments.deps import output_paths, pipeline_stages
 from seepp.experiments.workspaces import git_output, sync_workspace
 from seepp.report.headline import HEADLINE_METRICS, write_headline
@@ -44,9 +44,8 @@ def stores(root: Path) -> list[Path]:
     return [cache_dir(root), root / REMOTE_DIR]
 
 
-def missing_models(root: Path, lock_stages: dict) -> list[str]:
-    """The run's own models that neither the cache nor remote/ holds whole."""
-    where = stores(root)
+def missing_models(where: list[Path], lock_stages: dict) -> list[str]:
+    """The run's own models that none of the stores `where` holds whole."""
     return [path for path, md5 in run_models(lock_stages).items()
             if not any(object_names(s, md5) is not None for s in where)]
 
@@ -98,11 +97,7 @@ def changed(status: dict) -> list[str]:
     return [stage for stage, entries in status.items() if not all(cache_only(entry) for entry in entries)]
 
 
-def _dvc(work: Path, *args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "dvc", *args], cwd=work, capture_output=True, text=True, env=env)
-
-
-def _own_stages(root: Path, name: str, saved_lock: dict, here_lock: dict) -> list[str]:
+def _own_stages(root: Path, name: str, saved_lock: dict, here_lock: dict, where: list[Path]) -> list[str]:
     """The stages that made the run's own models (kept as they were), once every refusal is passed."""
     readers = reader_stages(root)
     own = [stage for stage in pipeline_stages(root) if stage not in readers and stage not in (*READING_STAGES, "report")]
@@ -112,13 +107,13 @@ def _own_stages(root: Path, name: str, saved_lock: dict, here_lock: dict) -> lis
     if saved_lock.get("manifest", {}).get("outs") != here_lock["manifest"]["outs"]:
         raise SeeppError(f"{name} trained on other data than this clone's (data/manifests differ): "
                          f"`seepp ablate` retrains it")
-    lost = missing_models(root, {stage: saved_lock[stage] for stage in own})
+    lost = missing_models(where, {stage: saved_lock[stage] for stage in own})
     if lost:
         raise SeeppError(f"{name}: its {', '.join(lost)} is in neither the DVC cache nor remote/: "
                          f"`seepp ablate` retrains it")
     makers = [stage for stage, entry in pipeline_stages(root).items()
               if set(output_paths(entry)) & {path.as_posix() for path in SHARED_INPUTS}]
-    status = _dvc(root, "status", "--json", *makers)  # and every stage upstream of them
+    status = run_dvc(root, "status", "--json", *makers)  # and every stage upstream of them
     stale = ["dvc status failed"] if status.returncode else changed(json.loads(status.stdout or "{}"))
     if stale:
         raise SeeppError(f"this clone's data or readers are not what its dvc.lock says ({', '.join(stale)}): "
@@ -126,14 +121,14 @@ def _own_stages(root: Path, name: str, saved_lock: dict, here_lock: dict) -> lis
     return own
 
 
-def _scratch(root: Path, saved: Path, params: dict, saved_lock: dict, own: list[str]) -> Path:
+def _scratch(root: Path, saved: Path, params: dict, saved_lock: dict, own: list[str], where: list[Path]) -> Path:
     """A workspace of this clone's code, data and readers with the run's models, params, lock entries and files."""
     work = sync_workspace(root, root / SCRATCH / saved.name)
     for path in SHARED_INPUTS:  # the clone's data and readers, linked, not copied (DVC only reads them)
         shutil.rmtree(work / path, ignore_errors=True)
         shutil.copytree(root / path, work / path, copy_function=os.link)
     for path, md5 in run_models({stage: saved_lock[stage] for stage in own}).items():
-        place_output(stores(root), md5, work / path)
+        place_output(where, md5, work / path)
     saved_text = (saved / PARAMS_FILE).read_text()
     same = yaml.safe_load(saved_text) == params  # the run's own file, comments and all, where nothing changed
     (work / PARAMS_FILE).write_text(saved_text if same else yaml.safe_dump(params, sort_keys=False))
@@ -173,10 +168,11 @@ def rejudge_run(root: Path, name: str, echo) -> dict:
     if not (saved / "dvc.lock").is_file():
         raise SeeppError(f"no saved run {name} (reports/runs/{name}/dvc.lock)")
     saved_lock = yaml.safe_load((saved / "dvc.lock").read_text())["stages"]
-    own = _own_stages(root, name, saved_lock, yaml.safe_load((root / "dvc.lock").read_text())["stages"])
+    where = stores(root)  # `dvc cache dir` asked once
+    own = _own_stages(root, name, saved_lock, yaml.safe_load((root / "dvc.lock").read_text())["stages"], where)
     params = run_params(yaml.safe_load((saved / PARAMS_FILE).read_text()),
                         yaml.safe_load((root / PARAMS_FILE).read_text()))
-    work = _scratch(root, saved, params, saved_lock, own)
+    work = _scratch(root, saved, params, saved_lock, own, where)
     env = {**os.environ, "SEEPP_MLFLOW_URI": tracking_uri(),  # its MLflow runs land in this clone's store
            "PYTHONPATH": os.pathsep.join(filter(None, [str(work), os.environ.get("PYTHONPATH")]))}
     echo(f"{name}: dvc repro --single-item params {' '.join(READING_STAGES)} in {work}")
