@@ -187,6 +187,15 @@ def test_a_finished_experiments_runs_get_its_own_commit(tmp_path, monkeypatch):
     assert runs["exp-b"]["mlflow.source.git.commit"] == runs["exp-b"]["git_sha"]
 
 
+def test_mlflow_server_auth_imports_so_seepp_ui_is_not_left_racing_on_it():
+    """MLflow's server imports mlflow.server.auth on every GraphQL request until it succeeds; while one is half
+    done its assistant endpoints answer 500 (CI saw it). With Flask-WTF installed the import holds, and auth stays
+    off: the UI serves without credentials."""
+    import mlflow.server.auth as auth
+
+    assert not auth.is_auth_enabled()
+
+
 @pytest.mark.slow
 def test_seepp_ui_serves_mlflow_and_its_address_opens_on_the_runs_in_chromium(tmp_path):
     """`seepp ui` on a store holding two stages' runs: Chromium, with nothing in its storage (a first visit),

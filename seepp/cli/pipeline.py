@@ -121,7 +121,8 @@ def ui(port: int = typer.Option(5000, help="the port on 127.0.0.1 to serve it on
     if experiment is None:
         raise SeeppError(f"the store {uri} has no {EXPERIMENT} experiment: run a stage first (`dvc repro`)")
     # one worker, warmed up before the address is printed: MLflow 3.18's first requests race on importing
-    # mlflow.server.auth, and its assistant endpoints answer 500 while they do
+    # mlflow.server.auth, and its assistant endpoints answer 500 while they do. Without Flask-WTF (mlflow[auth])
+    # that import fails, so every GraphQL request retries it and reopens the race.
     server = subprocess.Popen([sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri, "--host",
                                "127.0.0.1", "--port", str(port), "--workers", "1"],
                               preexec_fn=lambda: die_with_parent(signal.SIGTERM))  # killed, this takes it along
