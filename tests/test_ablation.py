@@ -114,6 +114,34 @@ def test_queueing_refuses_untracked_files_the_experiments_would_run_without(tmp_
     assert echoed == []  # nothing queued
 
 
+def test_experiments_run_at_once_share_the_cores_between_their_torch_threads(tmp_path, git, monkeypatch):
+    """Eight experiments at once on 8 cores: the queue's workers (`dvc exp run --run-all`'s children) get one torch
+    thread each, and torch takes them; one at a time, or a count the user set, is left alone."""
+    import os
+
+    (tmp_path / "params.yaml").write_text("model: csm\n")
+    git("add", ".")
+    git("commit", "-qm", "the baseline")
+    bin_dir = tmp_path.parent / "bin"
+    bin_dir.mkdir()
+    threads_file = tmp_path.parent / "threads"
+    (bin_dir / "dvc").write_text(f"#!/bin/sh\n{sys.executable} -c 'import torch; print(torch.get_num_threads())' "
+                                 f">> {threads_file}\n")
+    (bin_dir / "dvc").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+
+    def threads(jobs):  # torch's threads in the queueing call, then in the queue's run
+        run_queue(tmp_path, [("csm-random", ["-S", "model=csm"])], [], jobs, print)
+        return threads_file.read_text().split()[-2:]
+
+    unshared = threads(1)[0]  # this machine's cores, as torch counts them (it takes no more than those)
+    assert threads(1) == [unshared, unshared] and threads(8) == [unshared, "1"]
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert threads(2) == ["1", "1"]  # not 8 // 2
+
+
 def test_the_gate_diffs_against_the_baseline_and_holds_each_rule(tmp_path):
     from seepp.experiments.gate import check, moved_summary, write_baseline
 

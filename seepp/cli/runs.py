@@ -46,7 +46,7 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
            profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
-           jobs: int = typer.Option(1, help="experiments run at once"),
+           jobs: int = typer.Option(1, help="experiments run at once, each with its share of the cores for torch"),
            run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
     reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`.

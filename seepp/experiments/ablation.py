@@ -101,7 +101,18 @@ def run_queue(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: 
             raise SeeppError(f"could not queue experiment {name}")
     command = ["dvc", "exp", "run", "--run-all", "--jobs", str(jobs)]
     echo("$ " + " ".join(command))
-    subprocess.call(command, cwd=root, env=dvc_environment())  # failures: the experiments missing afterwards
+    # the queue's workers inherit this environment: failures are the experiments missing afterwards
+    subprocess.call(command, cwd=root, env={**dvc_environment(), **thread_share(jobs)})
+
+
+def thread_share(jobs: int) -> dict:
+    """Each of `jobs` experiments at once gets its share of the cores for torch's threads: each takes all
+    of them by default, and two trainings on 2 cores then run about 6x slower each. A thread count the
+    user set is kept."""
+    if jobs <= 1 or "OMP_NUM_THREADS" in os.environ:
+        return {}
+    threads = str(max(1, len(os.sched_getaffinity(0)) // jobs))
+    return {"OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
 
 
 def save_runs(root: Path, names: list[str], echo) -> list[str]:
