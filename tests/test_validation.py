@@ -34,3 +34,11 @@ def test_a_constant_outside_its_range_is_one_line(text, fragment):
 
 def test_constants_are_parsed_to_their_types():
     assert parse_sets(["ANGLE_VIEWS=18", "FOREIGN_INK=0.25"]) == {"ANGLE_VIEWS": 18, "FOREIGN_INK": 0.25}
+
+
+def test_every_settable_constant_is_one_seepp_video_holds_with_a_value_its_check_accepts():
+    """A name copy_parts no longer holds would be set nowhere: the run would silently try the committed value."""
+    from seepp.experiments.validation import TUNABLE
+
+    for name, (kind, ok, _) in TUNABLE.items():
+        assert isinstance(getattr(copy_parts, name), kind) and ok(getattr(copy_parts, name)), name

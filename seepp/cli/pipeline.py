@@ -13,6 +13,7 @@ from seepp.core.paths import (FIGURES_DIR, JUDGE_DIR, OCR_DIR, PLANNER_DIR, SIDE
                               VIDEO_DIR)
 from seepp.core.registry import SPLITS
 from seepp.experiments.gate import BASELINE, FLOORS
+from seepp.experiments.validation import TUNABLE
 
 
 @app.command(short_help="The paper's tables, figures and gallery from every run.",
@@ -146,8 +147,7 @@ def validate(videos: int = typer.Option(None, help="the first N validation video
                                        "the unseen one's words hold F, J, Q and X)"),
              samples: int = typer.Option(1, help="z samples per video"),
              sets: list[str] = typer.Option([], "--set", help="NAME=VALUE: an ecsm_copy imagining constant, for "
-                                            "this run only (ANGLE_VIEWS, TURN_MARGIN, FOREIGN_INK, "
-                                            "FOREIGN_SOFTNESS, SURE_INK)"),
+                                            f"this run only ({', '.join(TUNABLE)})"),
              as_json: bool = typer.Option(False, "--json", help="print JSON")):
     """The workspace's video model imagines its split's validation videos (never a training or test scene) as
     the evaluate stage imagines the test ones: the constrained planner's plans, the final board read by the

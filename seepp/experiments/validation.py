@@ -14,7 +14,9 @@ from contextlib import contextmanager
 
 from seepp.core.errors import SeeppError
 
-# ecsm_copy's constants used while imagining (never while training), each with the check its value must pass
+# ecsm_copy's constants read while imagining, each with the check its value must pass. ANGLE_VIEWS and
+# TURN_MARGIN are read only there; the three ink constants also cut the copy the fill learns from in training,
+# so a value set here is tried on a model trained with the committed one
 TUNABLE = {
     "ANGLE_VIEWS": (int, lambda v: v >= 1 and 36 % v == 0, "a divisor of the reader's 36 angle bins"),
     "TURN_MARGIN": (float, lambda v: v >= 0, "at least 0"),
