@@ -360,6 +360,23 @@ def test_a_models_own_params_keep_no_other_models_run_out_of_the_tables():
     assert shared_params(old, "csm") == shared_params(yaml.safe_dump(held), "csm")
 
 
+def test_a_dense_run_shares_the_tables_with_its_own_render_and_epochs_and_a_keyframe_run_does_not():
+    """A dense run renders along the arm's path at its own frames per action and trains its own epochs: it still
+    shares the tables with the keyframe workspace; a keyframe run that changed the same params does not."""
+    from seepp.report.runs import shared_params
+
+    workspace = {"model": "csm", "split": "random", "render": {"dense": False, "frames_per_action": 6},
+                 "video": {"mode": "keyframe", "epochs": 7}}
+    dense = {**workspace, "render": {"dense": True, "frames_per_action": 4}, "video": {"mode": "dense", "epochs": 2}}
+    assert shared_params(yaml.safe_dump(dense), "csm", "dense") == shared_params(yaml.safe_dump(workspace), "csm", "dense")
+    fewer = {**workspace, "video": {"mode": "keyframe", "epochs": 2}}
+    assert shared_params(yaml.safe_dump(fewer), "csm", "keyframe") != shared_params(yaml.safe_dump(workspace), "csm",
+                                                                                    "keyframe")
+    denser = {**dense, "render": {"dense": True, "frames_per_action": 4, "image_size": 64}}  # not a dense run's own
+    assert shared_params(yaml.safe_dump(denser), "csm", "dense") != shared_params(yaml.safe_dump(workspace), "csm",
+                                                                                  "dense")
+
+
 def test_wilson_intervals_stay_inside_0_to_100_and_match_a_known_value():
     from seepp.report.tables import wilson
 

@@ -42,7 +42,9 @@ def combinations(models: list[str], splits: list[str], modes: list[str]) -> list
         unknown = [v for v in values if v not in known]
         if unknown or not values:
             raise SeeppError(f"unknown {what} {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
-    return [(run_name(model, split, mode), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}"])
+    # a dense run renders its dataset along the arm's path (a keyframe workspace stores keyframes alone)
+    return [(run_name(model, split, mode), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}",
+                                            *(["-S", "render.dense=true"] if mode == "dense" else [])])
             for model in models for split in splits for mode in modes]
 
 

@@ -87,15 +87,19 @@ OWN_PARAMS = {"ecsm_copy": ("video.copy",)}  # read by that model alone: a run o
 # What reads a run, not what made it: a run evaluated before the judge and the fresh sides existed still shares
 # the tables, marked "not re-judged" there.
 READERS = ("sides", "judge")
+# A dense run renders along the arm's path (its frames per action its own) and may train fewer epochs on its many
+# frames: it still shares the tables with the keyframe runs, on the same test scenes, Table I saying what it trained
+DENSE_OWN = ("render.dense", "render.frames_per_action", "video.epochs", "video.copy.epochs")
 
 
-def shared_params(text: bytes | None, model: str | None = None) -> dict | None:
-    """A params.yaml without the VARIED keys and the params only models other than `model` read
-    (None: no params file)."""
+def shared_params(text: bytes | None, model: str | None = None, mode: str | None = None) -> dict | None:
+    """A params.yaml without the VARIED keys, the params only models other than `model` read, and, for a run
+    of `mode` dense, DENSE_OWN (None: no params file)."""
     if not text:
         return None
     params = yaml.safe_load(text) or {}
-    ignored = VARIED + TRAINING_SET + READERS + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys)
+    ignored = (VARIED + TRAINING_SET + READERS + (DENSE_OWN if mode == "dense" else ())
+               + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys))
     for dotted in ignored:
         *parents, leaf = dotted.split(".")
         node = params
@@ -141,8 +145,8 @@ def gather_runs(root, comparable_only: bool = True) -> list[Run]:
             print(f"report: left out run {name} ({source}): {VIDEO_METRICS} names no model "
                   f"(no {about_path(VIDEO_METRICS).as_posix()} beside it)", file=sys.stderr)
             continue
-        if not comparable_only or (shared_params(read("params.yaml"), metrics.get("model"))
-                                    == shared_params(workspace, metrics.get("model"))):
+        own = metrics.get("model"), metrics.get("mode")
+        if not comparable_only or shared_params(read("params.yaml"), *own) == shared_params(workspace, *own):
             runs.append(Run(name, metrics, source, read, folder))
     return runs
 

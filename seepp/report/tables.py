@@ -63,12 +63,13 @@ def _copy_initial_runs(runs: list[Run]) -> dict[str, Run]:
 
 
 def _trained_on(run: Run) -> str:
-    """How many videos the run's model trained on (and how many training videos it held out)."""
+    """How many videos the run's model trained on (how many training videos it held out), and for how many epochs."""
     train = run.json(str(TRAIN_METRICS)) or {}
     if "train_videos" not in train:
         return "n/a"
-    held = train.get("held_out", {}).get("videos")
-    return f"{train['train_videos']}" + (f" (+{held} held out)" if held else "")
+    held, epochs = train.get("held_out", {}).get("videos"), train.get("epochs")
+    return (f"{train['train_videos']}" + (f" (+{held} held out)" if held else "")
+            + (f", {epochs} epoch{'s' * (epochs != 1)}" if epochs else ""))
 
 
 def table_one(runs: list[Run]) -> str:
