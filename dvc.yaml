@@ -163,6 +163,7 @@ stages:
       - data/manifests/videos.parquet  # words, scenes and plans: no frame, so a re-render leaves it alone
     params:
       - seed
+      - train_seed
       - split
       - planner
     outs:
@@ -432,6 +433,7 @@ stages:
       - models/text_encoder
     params:
       - seed
+      - train_seed
       - split
       - model
       - video
@@ -655,6 +657,7 @@ stages:
       - seepp/report/paired_table.py
       - seepp/report/report.py
       - seepp/report/runs.py
+      - seepp/report/seeds_table.py
       - seepp/report/tables.py
       - data/params.checked
       - data/manifests  # which showcase videos each run trained on

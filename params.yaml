@@ -2,6 +2,7 @@
 # seepp.core.params.params_yaml() from the dataclasses there (their docs are these comments);
 # profiles/*.yaml override these keys through `dvc exp run -S`.
 seed: 0  # the pipeline's seed: every stage's randomness derives from it
+train_seed: null  # the planner's and the video model's training draw (initial weights, batch order, augmentation); null: the seed. The data, held-out videos and evaluation keep the seed (`seepp ablate --train-seeds 1,2`)
 split: random  # random | unseen: which split the training and evaluation stages use
 model: ecsm_copy  # ecsm_copy | ecsm | ecsm_noplan | csm | svg_lp: the video model trained
 

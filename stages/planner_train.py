@@ -18,7 +18,8 @@ def main():
     params = load_params()
     planner_params, split = params.planner, params.split
     train, test = train_test(read_videos(MANIFEST_DIR).to_pylist(), split)
-    with tracked_run("planner_train", {"seed": params.seed, "split": split, "planner": as_mapping(planner_params)}) as run:
+    with tracked_run("planner_train", {"seed": params.seed, "train_seed": params.train_seed, "split": split,
+                                       "planner": as_mapping(planner_params)}) as run:
         training = train_planner(train, planner_params, PLANNER_DIR, run, held_out=test)
         log_mlflow_model(run, PLANNER_DIR)
         run.log_metrics(training)

@@ -34,7 +34,8 @@ def main():
     frames = read_frames(MANIFEST_DIR)
     data = read_sequences(frames, fit, video.mode)
     held_out = read_sequences(frames, held, video.mode) if held else None
-    logged = {"seed": video.seed, "split": split, "model": video.model, "video": as_mapping(video)}
+    logged = {"seed": video.seed, "train_seed": video.train_seed, "split": split, "model": video.model,
+              "video": as_mapping(video)}
     rank = int(os.environ.get("RANK", "0"))  # under torchrun, rank 0 alone tracks and writes
     with tracked_run("train", logged) if rank == 0 else nullcontext() as run:
         metrics = train_video(video, data, conditioner, VIDEO_DIR, run, held_out=held_out)

@@ -17,8 +17,12 @@ from .conftest import REPO
 def test_every_model_on_every_split_named_by_both():
     runs = combinations(["csm", "ecsm"], ["random", "unseen"], ["keyframe", "dense"])
     assert [name for name, _ in runs][:3] == ["csm-random", "csm-random-dense", "csm-unseen"] and len(runs) == 8
-    assert runs[1][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=dense", "-S", "render.dense=true"]
-    assert runs[0][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=keyframe"]
+    assert runs[1][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=dense", "-S", "render.dense=true",
+                          "-S", "train_seed=null"]
+    assert runs[0][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=keyframe", "-S", "train_seed=null"]
+    seeded = combinations(["ecsm_copy"], ["random"], ["keyframe"], [1, 2])
+    assert [(name, arguments[-1]) for name, arguments in seeded] == [("ecsm_copy-random-seed1", "train_seed=1"),
+                                                                     ("ecsm_copy-random-seed2", "train_seed=2")]
     with pytest.raises(SeeppError, match="unknown model gpt4"):
         combinations(["gpt4"], ["random"], ["keyframe"])
 

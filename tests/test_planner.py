@@ -176,6 +176,27 @@ def tiny_planner(tmp_path_factory):
     return Planner(out), videos, info | {"dir": out}
 
 
+def test_the_planners_training_draw_is_train_seed_and_null_is_the_seed(tmp_path):
+    """One epoch of a tiny planner: train_seed null trains as train_seed = seed to the bit, another draws
+    other weights (the init, the batch order and the corpus's extra texts)."""
+    import torch
+
+    from seepp.core.params import PlannerParams
+    from seepp.planner.train import train_planner
+
+    videos = synthetic_videos(20)
+    def weights(train_seed):
+        params = PlannerParams(scene_aware=True, recolorings=1, n_layer=1, n_embd=32, n_head=2, epochs=1,
+                               batch_size=16, seed=0, train_seed=train_seed)
+        train_planner(videos, params, tmp_path / str(train_seed), show_progress=False)
+        from safetensors.torch import load_file
+        return load_file(tmp_path / str(train_seed) / "model.safetensors")
+
+    null, same, other = weights(None), weights(0), weights(1)
+    assert all(torch.equal(null[k], same[k]) for k in null)
+    assert not all(torch.equal(null[k], other[k]) for k in null)
+
+
 def test_decoding_is_transformers_gpt2s(tiny_planner):
     """seepp.planner.gpt2 reads the folder transformers saved and computes what GPT2LMHeadModel does:
     the logits of a prompt (and of a token after it, from the cache), greedy and sampled plans."""

@@ -551,3 +551,32 @@ def test_the_failure_page_shows_each_lost_scene_and_worst_board_with_what_was_re
     assert Obj("red", "A").concept in text
     empty = failures_html(tmp_path / "nothing", tmp_path / "nothing" / "reports" / "failures.html")
     assert "run `dvc repro spell`" in empty and "run `dvc repro evaluate`" in empty
+
+
+def test_runs_of_other_training_seeds_leave_the_tables_and_make_the_seeds_table(tmp_path):
+    """A saved run at train_seed 1 and one at 2 beside the workspace's (the pipeline's seed): the main tables
+    keep the workspace's row alone, the seeds table gives each draw's judge reading and planner numbers with
+    their mean and range; a seed run of a model trained once more is no row there."""
+    judged = copy.deepcopy(JUDGED)
+    judged["ocr_vs_plan"]["final_board"]["by_judge"]["both"] = 96.0
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    _run_folder(tmp_path, judged, {**PARAMS, "model": "ecsm_copy", "train_seed": None})
+    (tmp_path / "metrics" / "planner.json").write_text(json.dumps(PLANNER))
+    for seed, both, task in ((1, 98.0, 90.0), (2, 97.0, 92.0)):
+        run = copy.deepcopy(judged)
+        run["ocr_vs_plan"]["final_board"]["by_judge"]["both"] = both
+        folder = tmp_path / "reports" / "runs" / f"ecsm_copy-random-seed{seed}"
+        _run_folder(folder, run, {**PARAMS, "model": "ecsm_copy", "train_seed": seed})
+        planner = copy.deepcopy(PLANNER)
+        planner["free"]["test_words"]["task_success"] = task
+        (folder / "metrics" / "planner.json").write_text(json.dumps(planner))
+    _run_folder(tmp_path / "reports" / "runs" / "ecsm-random-seed1", VIDEO, {**PARAMS, "train_seed": 1})
+    write_report(tmp_path, tmp_path / "metrics" / "tables.md", tmp_path / "reports")
+    tables = (tmp_path / "metrics" / "tables.md").read_text()
+    main, seeds = tables.split("## Across training seeds")
+    assert "seed1" not in main and "seed2" not in main
+    (row,) = [line for line in seeds.splitlines() if line.startswith("| See-PP copy")]
+    assert "| random | keyframe | the seed, 1, 2 |" in row
+    assert "96.00 / 98.00 / 97.00: mean 97.00, range 96.00-98.00" in row
+    assert "94.44 / 90.00 / 92.00: mean 92.15, range 90.00-94.44" in row
+    assert "See-PP (ECSM) |" not in seeds

@@ -303,6 +303,22 @@ def test_training_on_the_cpu_runs_deterministic_algorithms_and_restores_the_sett
     assert seen == [True, True] and not torch.are_deterministic_algorithms_enabled()
 
 
+def test_the_training_draw_is_train_seed_and_null_is_the_seed(ci_video, tmp_path):
+    """A few ecsm_copy steps (its pasted letters drawn too): train_seed null trains as train_seed = seed, to
+    the bit; another train_seed draws other weights, batches and pastes."""
+    def weights(**changes):
+        out = tmp_path / str(changes)
+        params = replace(tiny(ci_video["params"], "ecsm_copy", epochs=1), **changes)
+        train_video(params, ci_video["data"], conditioner_for("ecsm_copy", ci_video["train"]), out,
+                    show_progress=False, resume_dir=tmp_path / "resume")
+        return torch.load(out / "video.pt", weights_only=True)["state_dict"]
+
+    null, same, other = weights(train_seed=None), weights(train_seed=0), weights(train_seed=1)
+    assert ci_video["params"]["seed"] == 0
+    assert all(torch.equal(null[k], same[k]) for k in null)
+    assert not all(torch.equal(null[k], other[k]) for k in null)
+
+
 @pytest.mark.slow
 def test_resume_after_a_kill_restores_step_and_optimizer(ci_video, tmp_path):
     data = ci_video["data"]

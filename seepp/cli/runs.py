@@ -41,11 +41,14 @@ def _enter_profile_workspace(profile: str, workspace: Path | None) -> None:
 
 
 @app.command(short_help="Every model on every split, as DVC experiments.",
-             epilog=example("seepp ablate --models csm,ecsm --splits random"))
+             epilog=example("seepp ablate --models csm,ecsm --splits random",
+                            "seepp ablate --models ecsm_copy,ecsm --splits random --train-seeds 1,2"))
 def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
            profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
+           train_seeds: str = typer.Option(None, help="training seeds, comma-separated, each a run of its own "
+                                                      "(NAME-seedN); default: the pipeline's seed alone"),
            jobs: int = typer.Option(1, help="experiments run at once, each with its share of the cores for torch"),
            run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
@@ -59,8 +62,16 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
     if profile is not None:
         _enter_profile_workspace(profile, None)
     params = load_params(PARAMS_FILE)
-    own = run_name(params.model, params.split, params.video.mode)
-    runs = combinations(*(value.split(",") for value in (models, splits, modes)))
+    own = run_name(params.model, params.split, params.video.mode, params.train_seed)
+    draws = [None]
+    if train_seeds:
+        try:
+            draws = [int(seed) for seed in train_seeds.split(",")]
+        except ValueError:
+            raise SeeppError(f"--train-seeds {train_seeds!r}: whole numbers, comma-separated (e.g. 1,2)") from None
+        if any(seed < 0 for seed in draws):
+            raise SeeppError(f"--train-seeds {train_seeds!r}: each at least 0")
+    runs = combinations(*(value.split(",") for value in (models, splits, modes)), draws)
     if profile is None:
         runs = [(name, arguments) for name, arguments in runs if name != own]
     if not runs:

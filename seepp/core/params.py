@@ -64,6 +64,7 @@ class RenderParams:
 @dataclass(frozen=True)
 class PlannerParams:
     seed: int = top_level(0, "the pipeline's seed")
+    train_seed: int | None = top_level(None, "the training's draw; null: the seed")
     base_model: str | None = option(None, "a model to fine-tune (gpt2-medium, or a folder); null: GPT-2 from scratch")
     scene_aware: bool = option(True, "the prompt lists the scene's 6 objects, so plans name colors that exist")
     augment_orders: bool = option(False, "train on every policy-valid order of each training scene")
@@ -163,6 +164,7 @@ class CopyParams:
 class VideoParams:
     model: str = top_level("ecsm_copy", "the video model the train stage trains")
     seed: int = top_level(0, "the pipeline's seed")
+    train_seed: int | None = top_level(None, "the training's draw; null: the seed")
     mode: str = option("keyframe", "keyframe (5 frames a video) | dense (every frame)", choices=MODES)
     g_dim: int = option(64, "the encoder's output (SVG-LP: 128)", low=1)
     z_dim: int = option(10, "the latent's size", low=1)
@@ -215,6 +217,9 @@ class Params:
     """The whole of params.yaml."""
 
     seed: int = option(0, "the pipeline's seed: every stage's randomness derives from it", low=0)
+    train_seed: int | None = option(None, "the planner's and the video model's training draw (initial weights, "
+                                          "batch order, augmentation); null: the seed. The data, held-out videos "
+                                          "and evaluation keep the seed (`seepp ablate --train-seeds 1,2`)", low=0)
     split: str = option("random", "random | unseen: which split the training and evaluation stages use",
                         choices=SPLITS)
     model: str = option("ecsm_copy", "ecsm_copy | ecsm | ecsm_noplan | csm | svg_lp: the video model trained",
@@ -239,7 +244,7 @@ class Params:
             fail("video.mode: dense needs render.dense: true (the dataset would hold keyframes only)")
 
 
-TOP_LEVEL = ("seed", "split", "model")
+TOP_LEVEL = ("seed", "train_seed", "split", "model")
 
 
 def check_params(params: dict) -> Params:

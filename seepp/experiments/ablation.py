@@ -32,20 +32,24 @@ RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.abo
              "metrics/video_per_video.json", "metrics/headline.json", "reports/showcase")
 
 
-def run_name(model: str, split: str, mode: str) -> str:
-    return f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}")
+def run_name(model: str, split: str, mode: str, train_seed: int | None = None) -> str:
+    return (f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}")
+            + ("" if train_seed is None else f"-seed{train_seed}"))
 
 
-def combinations(models: list[str], splits: list[str], modes: list[str]) -> list[tuple[str, list[str]]]:
-    """(experiment name, its -S arguments) per combination, in the order given."""
+def combinations(models: list[str], splits: list[str], modes: list[str],
+                 train_seeds: list[int | None] = (None,)) -> list[tuple[str, list[str]]]:
+    """(experiment name, its -S arguments) per combination, in the order given; a training seed other than
+    None (the pipeline's seed) is a run of its own (`-S train_seed=N`, named NAME-seedN)."""
     for values, known, what in ((models, MODELS, "model"), (splits, SPLITS, "split"), (modes, MODES, "mode")):
         unknown = [v for v in values if v not in known]
         if unknown or not values:
             raise SeeppError(f"unknown {what} {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
     # a dense run renders its dataset along the arm's path (a keyframe workspace stores keyframes alone)
-    return [(run_name(model, split, mode), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}",
-                                            *(["-S", "render.dense=true"] if mode == "dense" else [])])
-            for model in models for split in splits for mode in modes]
+    return [(run_name(model, split, mode, seed), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}",
+                                                  *(["-S", "render.dense=true"] if mode == "dense" else []),
+                                                  "-S", f"train_seed={'null' if seed is None else seed}"])
+            for model in models for split in splits for mode in modes for seed in train_seeds]
 
 
 def dvc_environment() -> dict:

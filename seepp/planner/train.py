@@ -118,6 +118,12 @@ def _mean_loss(model, encoded, batch_size: int, pad_id: int, device) -> float:
     return float(np.average(losses, weights=sizes))
 
 
+def _corpus(videos: list[dict], params: PlannerParams, draw: int) -> list[str]:
+    """The training texts: each scene's plans (and recolorings), then, scene-aware, the texts the dataset lacks."""
+    texts = training_texts(videos, params.scene_aware, params.augment_orders, params.recolorings, draw)
+    return texts + (lacking_texts(videos, len(texts), draw) if params.scene_aware else [])
+
+
 def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=None, show_progress=True,
                   held_out: list[dict] = ()):
     """Train on `videos` (the chosen split's training side) and save to out_dir. After each
@@ -126,11 +132,10 @@ def train_planner(videos: list[dict], params: PlannerParams, out_dir: Path, run=
     from seepp.core.progress import progress_bar
 
     quiet_transformers()
-    torch.manual_seed(params.seed)
-    rng = random.Random(params.seed)
-    texts = training_texts(videos, params.scene_aware, params.augment_orders, params.recolorings, params.seed)
-    if params.scene_aware:
-        texts += lacking_texts(videos, len(texts), params.seed)
+    draw = params.seed if params.train_seed is None else params.train_seed  # init, batch order, the corpus's extras
+    torch.manual_seed(draw)
+    rng = random.Random(draw)
+    texts = _corpus(videos, params, draw)
     if params.base_model:
         tokenizer, model = _base_model(params.base_model)
     else:

@@ -17,17 +17,20 @@ from seepp.report.figures import QUALITATIVE, SEEN_UNSEEN, keyframe_figure, show
 from seepp.report.failures import failures_html
 from seepp.report.gallery import gallery_html
 from seepp.report.runs import Run, distinct_runs, file_reader, gather_runs, read_json
+from seepp.report.seeds_table import seeds_table
 from seepp.report.tables import tables_markdown
+
 
 def write_report(root, out, figures_dir) -> list[Run]:
     """metrics/tables.md, the figures and the gallery from every evaluated run, and this workspace's failure
     page; returns the runs it found."""
-    runs = gather_runs(root)
+    every = gather_runs(root)
+    runs = [run for run in every if run.draw is None]  # the tables' and figures' rows: the pipeline seed's runs
     planners = [planner for planner in (run.json("metrics/planner.json") for run in distinct_runs(runs)) if planner]
     workspace = read_json(file_reader(Path(root)), "metrics/planner.json")
     if workspace:
         planners.insert(0, workspace)
-    Path(out).write_text(tables_markdown(runs, planners))
+    Path(out).write_text(tables_markdown(runs, planners, seeds_table(every)))
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(figures_dir / GALLERY_IMAGES, ignore_errors=True)  # images of experiments since removed
@@ -38,4 +41,4 @@ def write_report(root, out, figures_dir) -> list[Run]:
                     trained)
     (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY, trained))
     (figures_dir / FAILURES_PAGE).write_text(failures_html(Path(root), figures_dir / FAILURES_PAGE))
-    return runs
+    return every

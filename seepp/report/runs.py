@@ -54,6 +54,11 @@ class Run:
     def json(self, path: str) -> dict | None:
         return read_json(self.read, path)
 
+    @cached_property
+    def draw(self) -> int | None:
+        """Its training seed (params.yaml's train_seed): None for a run drawn from the pipeline's seed."""
+        return (yaml.safe_load(self.read("params.yaml") or b"") or {}).get("train_seed")
+
     @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
     def showcase(self) -> dict | None:
         return self.json(f"{SHOWCASE_DIR}/{SHOWCASE_INDEX}")
@@ -69,17 +74,19 @@ def read_json(read: Callable[[str], bytes | None], path: str) -> dict | None:
 
 
 def distinct_runs(runs: list[Run]) -> list[Run]:
-    """One run per (model, split, mode): the workspace's where it has one, else an experiment's (made since
+    """One run per (model, split, mode, training seed): the workspace's where it has one, else an experiment's (made since
     the ablation was saved), else the saved run's; the first of them in the order given."""
     chosen: dict[tuple, Run] = {}
     for run in runs:
-        if run.key not in chosen or SOURCES.index(run.source) < SOURCES.index(chosen[run.key].source):
-            chosen[run.key] = run
+        key = (*run.key, run.draw)
+        if key not in chosen or SOURCES.index(run.source) < SOURCES.index(chosen[key].source):
+            chosen[key] = run
     order = list(NAMES)
-    return sorted(chosen.values(), key=lambda r: (order.index(r.key[0]) if r.key[0] in order else 99, r.key[1:]))
+    return sorted(chosen.values(), key=lambda r: (order.index(r.key[0]) if r.key[0] in order else 99, r.key[1:],
+                                                  -1 if r.draw is None else r.draw))
 
 
-VARIED = ("model", "split", "video.mode")  # what an ablation varies; runs must agree on every other param
+VARIED = ("model", "split", "video.mode", "train_seed")  # what an ablation varies; runs agree on every other param
 # How many training videos are held out to watch overfitting: runs saved before it (none held out) still share
 # the tables, Table I's "train videos" column saying what each trained on.
 TRAINING_SET = ("video.held_out",)

@@ -209,7 +209,7 @@ TABLE_TWO_NOTE = (
     "come out near 0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*")
 
 
-def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
+def tables_markdown(runs: list[Run], planners: list[dict], seeds: str | None = None) -> str:
     parts = [
         "# See-PP against the paper",
         "Written by the `report` stage from the evaluated runs at the workspace's params but for model, split "
@@ -255,6 +255,12 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
               "color; told no plan, letter) the judge read right over its samples, a failed plan's slots wrong; "
               "the mean difference with a 95 % paired-bootstrap interval over test videos (10000 draws) and its "
               "two-sided p; above 0.05 is no significant difference.*"]
+    parts += ["## Across training seeds", seeds or "No model has been trained from more than one draw yet "
+              "(`seepp ablate --train-seeds 1,2` trains each from others).",
+              "*The same model, split and mode trained from each training seed (params.yaml's train_seed: the "
+              "initial weights, the batch order and the augmentation; the data, held-out videos and evaluation "
+              "keep the pipeline's seed), planner and video model alike: each draw's number, then their mean and "
+              "range. The main tables' rows are the pipeline seed's draw, with their intervals over test items.*"]
     if planners:
         parts += ["## The planner", planner_table(planners),
                   "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "

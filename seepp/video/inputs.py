@@ -52,7 +52,8 @@ class CopySupervision:
     def __init__(self, params: VideoParams, data: Sequences, conditioner: Conditioner):
         from seepp.video.glyph_prior import GlyphPaster
 
-        self.seed, self.pasted = params.seed, params.copy.pasted_letters
+        self.seed = params.seed if params.train_seed is None else params.train_seed  # the training's draw
+        self.pasted = params.copy.pasted_letters
         self.state = data.scene_state()
         self.object_vectors = conditioner.object_vectors()
         self.paster = GlyphPaster(data.frames.shape[-1]) if self.pasted else None

@@ -79,13 +79,13 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
         batch_size = min(params.batch_size, len(data) - len(data) % world)
         steps_per_epoch = len(data) // batch_size
         total = steps_per_epoch * params.run_epochs
-        torch.manual_seed(params.seed)
+        torch.manual_seed(draw := params.seed if params.train_seed is None else params.train_seed)  # init, order, noise
         vectors = StepVectors(conditioner, data)
         config = model_config(params, conditioner)
         model = build_model(config).to(device)
         supervise = CopySupervision(params, data, conditioner) if params.model == "ecsm_copy" else None
         optimizer = training.adamw(model.parameters(), params.learning_rate, betas=(params.beta1, 0.999))
-        noise = torch.Generator(device=device).manual_seed(params.seed * 1000 + rank)
+        noise = torch.Generator(device=device).manual_seed(draw * 1000 + rank)
         resume = Path(resume_dir) / run_key(params, conditioner, data, held_out) / RESUME_FILE
         held_errors = HeldOutErrors(params, held_out, conditioner, device) if held_out is not None and rank == 0 else None
         step, history, held_history = _resume(resume_state(resume, rank, world, device), model, optimizer, noise,
@@ -97,7 +97,7 @@ def train_video(params: VideoParams, data: Sequences, conditioner: Conditioner, 
             advance(step)
             while step < total:
                 epoch, position = divmod(step, steps_per_epoch)
-                batch = epoch_order(params.seed, epoch, len(data))[position * batch_size:(position + 1) * batch_size]
+                batch = epoch_order(draw, epoch, len(data))[position * batch_size:(position + 1) * batch_size]
                 frames, step_vectors, extra = _batch(data, batch[rank::world], vectors, supervise, step, device)
                 numbers = _train_step(trained, optimizer, frames, step_vectors, noise, extra, world)
                 step += 1
