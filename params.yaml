@@ -102,6 +102,8 @@ video:  # the video model
     epochs: 2  # ecsm_copy's epochs, in place of video.epochs (its step costs more; it needs fewer)
     pasted_letters: 2  # font-rendered letters pasted on the table of each training video: the prior
     locate_weight: 0.1  # the finders' losses (where each letter, slot, relation is) beside the pixels'
+    hidden_letters: []  # letters the glyph prior and the angle templates never show (strict zero-shot: the unseen split's F, J, Q, X)
+    prior_fonts: all  # the glyph prior's fonts: all (the glyph CLIP's, the scene's among them) | other (none of the scene's typeface; the templates in another font)
 
 evaluate:  # the video model on its split's test videos
   samples: 2  # z samples per test video (image metrics: mean over them and best of them)

@@ -294,6 +294,56 @@ def test_the_font_template_turns_back_a_letter_read_turned(ci_video):
             assert back[asymmetric].float().mean() >= 0.9, quarters
 
 
+def test_a_hidden_letter_keeps_its_read_angle_and_another_fonts_template_still_turns_letters_back(ci_video):
+    """The strict zero-shot variants' templates (video.copy.hidden_letters, prior_fonts: other), on the letters
+    of the test above: a letter the model may not see has no template, so a turned angle stays as told; drawn in
+    a font of another typeface, the templates still turn most asymmetric letters back."""
+    data = ci_video["data"]
+    objects = data.scene_state().objects[:, 0].flatten(0, 1)
+    frames = to_float(data.frames[:, 0])[:, None].expand(-1, 6, -1, -1, -1).flatten(0, 1)
+    letters, angle = objects[:, 3].long(), objects[:, 2]
+    asymmetric = torch.tensor([LETTERS[int(i)] not in "HINOSXZ" for i in letters])
+    told = wrap(angle + torch.pi / 2)
+
+    def settled(**copy_changes):
+        torch.manual_seed(0)
+        params = copy_params(ci_video["params"], **copy_changes)
+        model = build_model(model_config(params, Conditioner("ecsm_copy", WordVectors()))).eval()
+        with torch.no_grad():
+            return model.settle_turn(frames, objects[:, :2], told, letters)
+
+    hidden = tuple(sorted({LETTERS[int(i)] for i in letters}))
+    assert torch.equal(settled(hidden_letters=hidden), told)
+    back = wrap(settled(prior_fonts="other") - angle).abs() < 1e-4
+    assert back[asymmetric].float().mean() >= 0.8
+
+
+def test_the_strict_prior_pastes_no_hidden_letter_and_labels_each_paste_with_its_own(ci_video):
+    """GlyphPaster without F, J, Q, X, in fonts of other typefaces than the scene's: 160 pastes hold none of
+    the four, and each paste's label is the letter its sprite draws (ink where that letter's sprite has it)."""
+    from seepp.video.glyph_prior import PRIOR_FONTS, SCENE_TYPEFACE, SPRITE
+
+    assert not set(PRIOR_FONTS["other"]) & set(SCENE_TYPEFACE)
+    hidden = ("F", "J", "Q", "X")
+    paster = GlyphPaster(64, PRIOR_FONTS["other"], hidden)
+    assert paster.sprites.shape[:2] == (22, len(PRIOR_FONTS["other"]))
+    state, generator = ci_video["data"].scene_state(), torch.Generator().manual_seed(0)
+    blank = torch.zeros(4, 5, 3, 64, 64)
+    labels = []
+    for _ in range(20):
+        pasted, objects = paster.paste(blank, state.objects[:4], state.slots[:4], 2, generator)
+        for b in range(4):
+            for row, col, _, letter, _ in objects[b, 0, 6:].tolist():
+                if letter < 0:
+                    continue
+                labels.append(LETTERS[int(letter)])
+                r0, c0 = int(row) - SPRITE // 2, int(col) - SPRITE // 2
+                ink = pasted[b, 0, :, r0:r0 + SPRITE, c0:c0 + SPRITE].amax(0) > 0
+                drawn = paster.sprites[paster.letters.tolist().index(int(letter))] > 0.5  # [fonts, angles, S, S]
+                assert (drawn & ~ink).flatten(2).sum(2).min() == 0  # some font and angle of it lies within the ink
+    assert len(labels) >= 150 and not set(labels) & set(hidden) and len(set(labels)) >= 15
+
+
 def test_a_letter_touching_one_of_another_color_is_lifted_alone(ci_video):
     """The first table letter of each ci training scene's first keyframe, with the scene's second letter
     pasted against its right side (its own pixels, moved to 7 px beside it). Where the two colors are

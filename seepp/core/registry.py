@@ -14,5 +14,6 @@ MODELS = {
 }
 KEYFRAME_ONLY = ("ecsm_copy",)  # a keyframe step is one rigid move of one letter; dense frames show the arm
 MODES = ("keyframe", "dense")
+PRIOR_FONTS = ("all", "other")  # ecsm_copy's glyph prior: every font the glyph CLIP saw, or none of the scene's typeface
 SPLITS = ("random", "unseen")
 ENCODERS = ("clip", "minilm", "onehot")

@@ -77,6 +77,7 @@ from seepp.video.copy_parts import (
     template_fit,
     wrap,
 )
+from seepp.video.glyph_prior import TEMPLATE_FONT
 from seepp.video.lstm import kl_divergence
 from seepp.video.scene_state import RELATIONS, SceneState
 
@@ -195,9 +196,11 @@ class CopyModel(nn.Module):
         template fits the letter's ink better that way by TURN_MARGIN. The reader learns each
         letter's orientation from the scenes, and a rare one's poorly (a J or a Q came out turned
         by half a turn, an L by a quarter); the template knows every letter's shape, and a letter
-        that reads the same turned fits both alike and keeps its angle."""
+        that reads the same turned fits both alike and keeps its angle. A letter the model may not see
+        (video.copy.hidden_letters) has no template, and keeps the reader's angle."""
+        c = self.config
         lifted, _ = self.letter_mask(frames, points)
-        templates = letter_templates().to(frames.device)[letters]
+        templates = letter_templates(TEMPLATE_FONT[c.prior_fonts], tuple(c.hidden_letters)).to(frames.device)[letters]
         fits = torch.stack([template_fit(lifted, points, angle + k * math.pi / 2, templates) for k in range(4)], 1)
         best = fits[:, 1:].argmax(1) + 1
         better = fits.gather(1, best[:, None])[:, 0] > fits[:, 0] + TURN_MARGIN

@@ -93,14 +93,15 @@ def crop(frames: torch.Tensor, centres: torch.Tensor, turn: torch.Tensor) -> tor
 
 
 @cache
-def letter_templates() -> torch.Tensor:
-    """[26, CROP, CROP]: each letter upright in the scene's font, as `crop` shows a letter at its
-    centre in a frame (alpha 0..1)."""
+def letter_templates(font: str = SCENE_FONT, hidden: tuple[str, ...] = ()) -> torch.Tensor:
+    """[26, CROP, CROP]: each letter upright in `font`, as `crop` shows a letter at its centre in a
+    frame (alpha 0..1); empty for the `hidden` letters."""
     centre = MODEL_SIZE // 2
     low, high = centre - SPRITE // 2, centre + SPRITE // 2 + 1  # the sprite centred on pixel `centre`
     frames = torch.zeros(len(LETTERS), 1, MODEL_SIZE, MODEL_SIZE)
     for i, letter in enumerate(LETTERS):
-        frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, SCENE_FONT, letter_pixels(MODEL_SIZE), 0.0))
+        if letter not in hidden:
+            frames[i, 0, low:high, low:high] = torch.from_numpy(sprite(letter, font, letter_pixels(MODEL_SIZE), 0.0))
     return crop(frames, torch.full((len(LETTERS), 2), float(centre)), torch.zeros(len(LETTERS)))[:, 0]
 
 

@@ -25,6 +25,10 @@ from seepp.sim.geometry import LETTER_HEIGHT
 from seepp.text.glyph_clip import FONT_DIR, TRAIN_FONTS
 
 SCENE_FONT = "DejaVuSans-Bold.ttf"  # the font seepp/sim/glyphs.py extrudes the scene's letters from
+SCENE_TYPEFACE = ("DejaVuSans.ttf", SCENE_FONT, "DejaVuSans-Oblique.ttf")  # its faces (DejaVu Sans Mono is its own design)
+# video.copy.prior_fonts: the fonts the prior pastes, and the one the angle templates are drawn in
+PRIOR_FONTS = {"all": TRAIN_FONTS, "other": tuple(font for font in TRAIN_FONTS if font not in SCENE_TYPEFACE)}
+TEMPLATE_FONT = {"all": SCENE_FONT, "other": "DejaVuSansMono-Bold.ttf"}  # "other": the closest bold sans left
 SPRITE = 17  # pixels (64 px frames): room for a W at any angle
 ANGLES = 24
 CLEARANCE = 10.0  # pixels between a pasted letter's centre and any other letter's
@@ -54,14 +58,17 @@ def sprite(letter: str, font_file: str, cap: float, angle: float) -> np.ndarray:
 
 
 class GlyphPaster:
-    """Sprites [26, fonts, ANGLES, SPRITE, SPRITE], rendered once, pasted into batches."""
+    """Sprites [letters, fonts, ANGLES, SPRITE, SPRITE], rendered once, pasted into batches: every letter but
+    `hidden` (video.copy.hidden_letters), in `fonts`."""
 
-    def __init__(self, image_size: int = 64, fonts: tuple[str, ...] = TRAIN_FONTS):
+    def __init__(self, image_size: int = 64, fonts: tuple[str, ...] = TRAIN_FONTS, hidden: tuple[str, ...] = ()):
         self.image_size = image_size
         cap = letter_pixels(image_size)
         self.angles = torch.arange(ANGLES) * (2 * math.pi / ANGLES) - math.pi
+        shown = [letter for letter in LETTERS if letter not in hidden]
+        self.letters = torch.tensor([LETTERS.index(letter) for letter in shown])  # a sprite's letter in LETTERS
         self.sprites = torch.from_numpy(np.stack([[[sprite(letter, font, cap, float(a)) for a in self.angles]
-                                                   for font in fonts] for letter in LETTERS]))
+                                                   for font in fonts] for letter in shown]))
         self.colors = torch.tensor([RGB[c] for c in COLORS])
 
     def paste(self, frames: torch.Tensor, objects: torch.Tensor, slots: torch.Tensor, n: int,
@@ -84,10 +91,10 @@ class GlyphPaster:
                 if not clear.any():
                     continue
                 row, col = candidates[clear.nonzero()[0, 0]].round()
-                letter, font, angle, color = (int(torch.randint(k, (1,), generator=generator))
-                                              for k in (len(LETTERS), self.sprites.shape[1], ANGLES, len(COLORS)))
+                drawn, font, angle, color = (int(torch.randint(k, (1,), generator=generator))
+                                             for k in (len(self.letters), self.sprites.shape[1], ANGLES, len(COLORS)))
                 shade = 0.8 + 0.3 * torch.rand(1, generator=generator)
-                alpha = self.sprites[letter, font, angle]
+                alpha, letter = self.sprites[drawn, font, angle], int(self.letters[drawn])
                 r0, c0 = int(row) - half, int(col) - half
                 patch = frames[b, :, :, r0:r0 + SPRITE, c0:c0 + SPRITE]
                 ink = (self.colors[color] * shade).clamp(0, 1)[None, :, None, None]

@@ -23,7 +23,8 @@ def model_config(params: VideoParams, conditioner: Conditioner) -> VideoConfig:
         nf=params.copy.width if copy else params.nf, beta=params.beta, vector_dim=conditioner.dim,
         n_slots=(conditioner.dim if params.model == "csm" else params.n_slots) if language else 0,
         slot_dim=params.slot_dim if language else 0, concept_dim=params.concept_dim if language else 0,
-        locate_weight=params.copy.locate_weight if copy else 0.0)
+        locate_weight=params.copy.locate_weight if copy else 0.0,
+        hidden_letters=params.copy.hidden_letters if copy else (), prior_fonts=params.copy.prior_fonts if copy else "all")
 
 
 class StepVectors:
@@ -50,13 +51,14 @@ class CopySupervision:
     step alone, so a resumed run pastes the same ones), and every object's phrase vector."""
 
     def __init__(self, params: VideoParams, data: Sequences, conditioner: Conditioner):
-        from seepp.video.glyph_prior import GlyphPaster
+        from seepp.video.glyph_prior import PRIOR_FONTS, GlyphPaster
 
         self.seed = params.seed if params.train_seed is None else params.train_seed  # the training's draw
         self.pasted = params.copy.pasted_letters
         self.state = data.scene_state()
         self.object_vectors = conditioner.object_vectors()
-        self.paster = GlyphPaster(data.frames.shape[-1]) if self.pasted else None
+        fonts, hidden = PRIOR_FONTS[params.copy.prior_fonts], params.copy.hidden_letters
+        self.paster = GlyphPaster(data.frames.shape[-1], fonts, hidden) if self.pasted else None
 
     def __call__(self, frames: torch.Tensor, videos: torch.Tensor, step: int) -> tuple[torch.Tensor, dict]:
         state = self.state[videos]

@@ -37,6 +37,8 @@ class VideoConfig:
     slot_dim: int = 0
     concept_dim: int = 0
     locate_weight: float = 0.0  # ecsm_copy: its finders' losses beside the pixel loss
+    hidden_letters: tuple[str, ...] = ()  # ecsm_copy: letters its glyph prior and angle templates never show
+    prior_fonts: str = "all"  # ecsm_copy: a key of seepp.video.glyph_prior.PRIOR_FONTS
 
     def to_dict(self) -> dict:
         return asdict(self)
