@@ -27,6 +27,20 @@ def test_every_model_on_every_split_named_by_both():
         combinations(["gpt4"], ["random"], ["keyframe"])
 
 
+def test_ecsm_copys_variants_are_runs_of_their_own_setting_what_they_train_without():
+    runs = combinations(["ecsm_copy"], ["unseen"], ["keyframe"], [None], [None, "no_unseen_glyphs", "other_fonts"],
+                        ("F", "J", "Q", "Z"))
+    assert [name for name, _ in runs] == ["ecsm_copy-unseen", "ecsm_copy-unseen-no_unseen_glyphs",
+                                          "ecsm_copy-unseen-other_fonts"]
+    assert runs[0][1][-2:] == ["-S", "train_seed=null"]  # the model as it is sets nothing more
+    assert runs[1][1][-2:] == ["-S", "video.copy.hidden_letters=[F,J,Q,Z]"]  # the workspace's unseen letters
+    assert runs[2][1][-2:] == ["-S", "video.copy.prior_fonts=other"]
+    with pytest.raises(SeeppError, match="--variants are ecsm_copy's"):
+        combinations(["csm", "ecsm_copy"], ["unseen"], ["keyframe"], [None], ["other_fonts"])
+    with pytest.raises(SeeppError, match="unknown variant strict; choose from no_unseen_glyphs, other_fonts"):
+        combinations(["ecsm_copy"], ["unseen"], ["keyframe"], [None], ["strict"])
+
+
 @pytest.mark.slow
 def test_a_bad_model_is_one_line_and_exit_2():
     result = subprocess.run([sys.executable, "-m", "seepp.cli", "ablate", "--models", "csm,nope"], cwd=REPO,

@@ -580,3 +580,27 @@ def test_runs_of_other_training_seeds_leave_the_tables_and_make_the_seeds_table(
     assert "96.00 / 98.00 / 97.00: mean 97.00, range 96.00-98.00" in row
     assert "94.44 / 90.00 / 92.00: mean 92.15, range 90.00-94.44" in row
     assert "See-PP (ECSM) |" not in seeds
+
+
+def test_a_variant_of_ecsm_copy_is_a_row_of_its_own_in_the_tables_and_stays_out_of_the_figures(tmp_path):
+    """The workspace's ecsm_copy and a saved strict zero-shot variant of it (video.copy.hidden_letters): Table II
+    holds both rows, the variant labelled with what its prior never showed and its own judge reading; the
+    gallery shows the model as it is alone."""
+    judged = copy.deepcopy(JUDGED)
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    ecsm_copy = {**PARAMS, "model": "ecsm_copy", "video": {"mode": "keyframe", "copy": {"hidden_letters": []}}}
+    _run_folder(tmp_path, judged, ecsm_copy)
+    strict = copy.deepcopy(judged)
+    strict["ocr_vs_plan"]["final_board"]["by_judge"]["both"] = 81.25
+    hidden = {**ecsm_copy, "video": {"mode": "keyframe", "copy": {"hidden_letters": ["F", "J", "Q", "X"]}}}
+    _run_folder(tmp_path / "reports" / "runs" / "ecsm_copy-random-no_unseen_glyphs", strict, hidden,
+                showcase=("v00009",))
+    write_report(tmp_path, tmp_path / "metrics" / "tables.md", tmp_path / "reports")
+    tables = (tmp_path / "metrics" / "tables.md").read_text()
+    table_ii = tables.split("## Table II")[1].split("## Table III")[0]
+    rows = [line for line in table_ii.splitlines() if line.startswith("| See-PP copy")]
+    assert [row.split(" | ")[3] for row in rows][:1] == ["workspace"]
+    (strict_row,) = [row for row in rows if "ecsm_copy-random-no_unseen_glyphs | constrained, true objects" in row]
+    assert strict_row.startswith("| See-PP copy (ECSM + copy head): no F, J, Q, X in its prior | random |")
+    assert "| 81.25 [" in strict_row
+    assert "v00009" not in (tmp_path / "reports" / "gallery.html").read_text()

@@ -10,7 +10,7 @@ from seepp.cli.app import app, example, print_table
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
-from seepp.core.registry import MODELS, SPLITS
+from seepp.core.registry import MODELS, SPLITS, VARIANTS
 
 
 def _dry_run(params: dict, arguments: list[str]) -> None:
@@ -42,13 +42,17 @@ def _enter_profile_workspace(profile: str, workspace: Path | None) -> None:
 
 @app.command(short_help="Every model on every split, as DVC experiments.",
              epilog=example("seepp ablate --models csm,ecsm --splits random",
-                            "seepp ablate --models ecsm_copy,ecsm --splits random --train-seeds 1,2"))
+                            "seepp ablate --models ecsm_copy,ecsm --splits random --train-seeds 1,2",
+                            "seepp ablate --models ecsm_copy --splits unseen --variants no_unseen_glyphs,other_fonts"))
 def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
            profile: str = typer.Option(None, help="a profile in profiles/ under every experiment (e.g. ci)"),
            train_seeds: str = typer.Option(None, help="training seeds, comma-separated, each a run of its own "
                                                       "(NAME-seedN); default: the pipeline's seed alone"),
+           variants: str = typer.Option(None, help="ecsm_copy's strict zero-shot variants, comma-separated, each a "
+                                                   f"run of its own (NAME-VARIANT; {', '.join(VARIANTS)}); "
+                                                   "default: the model as it is"),
            jobs: int = typer.Option(1, help="experiments run at once, each with its share of the cores for torch"),
            run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
@@ -71,7 +75,8 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
             raise SeeppError(f"--train-seeds {train_seeds!r}: whole numbers, comma-separated (e.g. 1,2)") from None
         if any(seed < 0 for seed in draws):
             raise SeeppError(f"--train-seeds {train_seeds!r}: each at least 0")
-    runs = combinations(*(value.split(",") for value in (models, splits, modes)), draws)
+    runs = combinations(*(value.split(",") for value in (models, splits, modes)), draws,
+                        variants.split(",") if variants else [None], params.data.unseen_letters)
     if profile is None:
         runs = [(name, arguments) for name, arguments in runs if name != own]
     if not runs:

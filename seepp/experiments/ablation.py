@@ -18,7 +18,7 @@ from pathlib import Path
 from seepp.core.errors import SeeppError
 from seepp.core.files import write_json
 from seepp.core.paths import RUNS_DIR
-from seepp.core.registry import MODELS, MODES, SPLITS
+from seepp.core.registry import MODELS, MODES, SPLITS, VARIANTS
 from seepp.core.tracking import tag_experiment_commit
 from seepp.experiments.workspaces import git_output, run_results
 from seepp.report.headline import HEADLINE_METRICS, headline
@@ -32,24 +32,39 @@ RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.abo
              "metrics/video_per_video.json", "metrics/headline.json", "reports/showcase")
 
 
-def run_name(model: str, split: str, mode: str, train_seed: int | None = None) -> str:
-    return (f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}")
+def run_name(model: str, split: str, mode: str, train_seed: int | None = None, variant: str | None = None) -> str:
+    return (f"{model}-{split}" + ("" if mode == "keyframe" else f"-{mode}") + ("" if variant is None else f"-{variant}")
             + ("" if train_seed is None else f"-seed{train_seed}"))
 
 
-def combinations(models: list[str], splits: list[str], modes: list[str],
-                 train_seeds: list[int | None] = (None,)) -> list[tuple[str, list[str]]]:
+def variant_arguments(variant: str | None, unseen_letters: tuple[str, ...]) -> list[str]:
+    """The -S arguments of one of VARIANTS (none for the model as it is)."""
+    if variant is None:
+        return []
+    value = f"[{','.join(unseen_letters)}]" if variant == "no_unseen_glyphs" else "other"
+    return ["-S", f"{VARIANTS[variant]}={value}"]
+
+
+def combinations(models: list[str], splits: list[str], modes: list[str], train_seeds: list[int | None] = (None,),
+                 variants: list[str | None] = (None,), unseen_letters: tuple[str, ...] = ("F", "J", "Q", "X"),
+                 ) -> list[tuple[str, list[str]]]:
     """(experiment name, its -S arguments) per combination, in the order given; a training seed other than
-    None (the pipeline's seed) is a run of its own (`-S train_seed=N`, named NAME-seedN)."""
-    for values, known, what in ((models, MODELS, "model"), (splits, SPLITS, "split"), (modes, MODES, "mode")):
+    None (the pipeline's seed) is a run of its own (`-S train_seed=N`, named NAME-seedN), and so is a variant
+    of ecsm_copy (NAME-VARIANT)."""
+    named = [v for v in variants if v is not None]
+    for values, known, what in ((models, MODELS, "model"), (splits, SPLITS, "split"), (modes, MODES, "mode"),
+                                (named, VARIANTS, "variant")):
         unknown = [v for v in values if v not in known]
-        if unknown or not values:
+        if unknown or (not values and what != "variant"):
             raise SeeppError(f"unknown {what} {', '.join(unknown) or '(none given)'}; choose from {', '.join(known)}")
+    if named and models != ["ecsm_copy"]:
+        raise SeeppError(f"--variants are ecsm_copy's: give --models ecsm_copy, got {', '.join(models)}")
     # a dense run renders its dataset along the arm's path (a keyframe workspace stores keyframes alone)
-    return [(run_name(model, split, mode, seed), ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}",
-                                                  *(["-S", "render.dense=true"] if mode == "dense" else []),
-                                                  "-S", f"train_seed={'null' if seed is None else seed}"])
-            for model in models for split in splits for mode in modes for seed in train_seeds]
+    return [(run_name(model, split, mode, seed, variant),
+             ["-S", f"model={model}", "-S", f"split={split}", "-S", f"video.mode={mode}",
+              *(["-S", "render.dense=true"] if mode == "dense" else []),
+              "-S", f"train_seed={'null' if seed is None else seed}", *variant_arguments(variant, unseen_letters)])
+            for model in models for split in splits for mode in modes for variant in variants for seed in train_seeds]
 
 
 def dvc_environment() -> dict:

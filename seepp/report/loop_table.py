@@ -4,7 +4,7 @@ the exact McNemar test of each comparison it draws on the same scenes."""
 from __future__ import annotations
 
 from seepp.core.paths import SPELL_METRICS
-from seepp.report.runs import NAMES, Run, distinct_runs
+from seepp.report.runs import Run, distinct_runs
 from seepp.core.stats import p_value, wilson
 
 
@@ -49,7 +49,7 @@ def table_three(runs: list[Run]) -> str | None:
                f"only one / only the other, exact McNemar | imagination vs symbolic check, K = {top} |",
              "|---|---|---|---|---|" + "---|" * (len(ways) + 4)]
     for run, whole in spelled:
-        model, split, _ = run.key
+        split = run.key[1]
         for reader, spell in _loop_rows(whole):
             scores = spell["success"]
             cells = [_count_cell(scores[way]["successes"], scores[way]["videos"]) if way in scores else "n/a"
@@ -59,7 +59,7 @@ def table_three(runs: list[Run]) -> str | None:
             versus_free = _paired_cell(spell, f"imagined_k{top}_vs_free_plan")
             if versus_free == "n/a" and against:  # saved before the paired tests: the discordant counts alone
                 versus_free = f"{against['rescued']} / {against['lost']}, p not computed"
-            lines.append(f"| {NAMES.get(model, model)} | {split} | {run.name} | {reader} | {whole['test_videos']} | "
+            lines.append(f"| {run.label} | {split} | {run.name} | {reader} | {whole['test_videos']} | "
                          + " | ".join(cells) + f" | {_count_cell(fidelity['board_matches'], fidelity['plans'])} of "
                          f"{fidelity['plans']} | "
                          f"{_count_cell(seen['scenes'], whole['test_videos']) if seen else 'n/a'} | {versus_free} | "

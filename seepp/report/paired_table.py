@@ -8,7 +8,7 @@ from itertools import combinations
 from seepp.core.paths import VIDEO_PER_VIDEO
 from seepp.core.registry import SPLITS
 from seepp.core.stats import p_value, paired_bootstrap
-from seepp.report.runs import NAMES, Run, distinct_runs
+from seepp.report.runs import Run, distinct_runs
 
 
 def judged_videos(run: Run) -> dict[str, float]:
@@ -30,7 +30,7 @@ def paired_table(runs: list[Run]) -> str | None:
                 continue
             test = paired_bootstrap([first[v] for v in common], [second[v] for v in common])
             low, high = test["interval"]
-            rows.append(f"| {split} | {NAMES.get(a.key[0], a.key[0])} ({a.name}) | {NAMES.get(b.key[0], b.key[0])} "
+            rows.append(f"| {split} | {a.label} ({a.name}) | {b.label} "
                         f"({b.name}) | {test['videos']} | {test['difference']:+.2f} [{low:+.2f}, {high:+.2f}] | "
                         f"{p_value(test['p'])} | {test['verdict']} |")
     if not rows:

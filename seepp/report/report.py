@@ -25,7 +25,8 @@ def write_report(root, out, figures_dir) -> list[Run]:
     """metrics/tables.md, the figures and the gallery from every evaluated run, and this workspace's failure
     page; returns the runs it found."""
     every = gather_runs(root)
-    runs = [run for run in every if run.draw is None]  # the tables' and figures' rows: the pipeline seed's runs
+    runs = [run for run in every if run.draw is None]  # the tables' rows: the pipeline seed's runs
+    plain = [run for run in runs if run.variant is None]  # the figures' and the gallery's: a model as it is
     planners = [planner for planner in (run.json("metrics/planner.json") for run in distinct_runs(runs)) if planner]
     workspace = read_json(file_reader(Path(root)), "metrics/planner.json")
     if workspace:
@@ -34,11 +35,11 @@ def write_report(root, out, figures_dir) -> list[Run]:
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(figures_dir / GALLERY_IMAGES, ignore_errors=True)  # images of experiments since removed
-    keyframe_figure(runs, figures_dir / KEYFRAME_FIGURE)
+    keyframe_figure(plain, figures_dir / KEYFRAME_FIGURE)
     trained = training_videos(root)
-    showcase_figure(runs, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE, trained)
-    showcase_figure(runs, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE,
+    showcase_figure(plain, "random", QUALITATIVE, "Fig. 3", figures_dir / QUALITATIVE_FIGURE, trained)
+    showcase_figure(plain, "unseen", SEEN_UNSEEN, "Fig. 4, seen vs unseen concepts", figures_dir / SEEN_UNSEEN_FIGURE,
                     trained)
-    (figures_dir / GALLERY).write_text(gallery_html(runs, figures_dir / GALLERY, trained))
+    (figures_dir / GALLERY).write_text(gallery_html(plain, figures_dir / GALLERY, trained))
     (figures_dir / FAILURES_PAGE).write_text(failures_html(Path(root), figures_dir / FAILURES_PAGE))
     return every

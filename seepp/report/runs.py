@@ -55,13 +55,37 @@ class Run:
         return read_json(self.read, path)
 
     @cached_property
+    def params(self) -> dict:
+        return yaml.safe_load(self.read("params.yaml") or b"") or {}
+
+    @property
     def draw(self) -> int | None:
         """Its training seed (params.yaml's train_seed): None for a run drawn from the pipeline's seed."""
-        return (yaml.safe_load(self.read("params.yaml") or b"") or {}).get("train_seed")
+        return self.params.get("train_seed")
+
+    @property
+    def variant(self) -> str | None:
+        """What its model was trained without (VARIANT_LABELS); None for the model as it is by default."""
+        labels = [label(dotted_get(self.params, key)) for key, label in VARIANT_LABELS.items()]
+        return ", ".join(label for label in labels if label) or None
+
+    @property
+    def label(self) -> str:
+        """The model's name in a table row, and its variant."""
+        name = NAMES.get(self.key[0], self.key[0])
+        return f"{name}: {self.variant}" if self.variant else name
 
     @cached_property  # read once: each figure and the gallery ask, and for a git-only run each read is a `git show`
     def showcase(self) -> dict | None:
         return self.json(f"{SHOWCASE_DIR}/{SHOWCASE_INDEX}")
+
+
+def dotted_get(mapping: dict, dotted: str):
+    """mapping["a"]["b"] for "a.b"; None where a key is missing."""
+    node = mapping
+    for key in dotted.split("."):
+        node = node.get(key) if isinstance(node, dict) else None
+    return node
 
 
 def read_json(read: Callable[[str], bytes | None], path: str) -> dict | None:
@@ -78,7 +102,7 @@ def distinct_runs(runs: list[Run]) -> list[Run]:
     the ablation was saved), else the saved run's; the first of them in the order given."""
     chosen: dict[tuple, Run] = {}
     for run in runs:
-        key = (*run.key, run.draw)
+        key = (*run.key, run.draw, run.variant)
         if key not in chosen or SOURCES.index(run.source) < SOURCES.index(chosen[key].source):
             chosen[key] = run
     order = list(NAMES)
@@ -86,7 +110,12 @@ def distinct_runs(runs: list[Run]) -> list[Run]:
                                                   -1 if r.draw is None else r.draw))
 
 
-VARIED = ("model", "split", "video.mode", "train_seed")  # what an ablation varies; runs agree on every other param
+# The label of each param a variant sets (seepp.core.registry.VARIANTS) where it is not the default
+VARIANT_LABELS = {
+    "video.copy.hidden_letters": lambda letters: f"no {', '.join(letters)} in its prior" if letters else None,
+    "video.copy.prior_fonts": lambda fonts: "its prior in other fonts" if fonts not in (None, "all") else None,
+}
+VARIED = ("model", "split", "video.mode", "train_seed", *VARIANT_LABELS)  # what an ablation varies; runs agree on the rest
 # How many training videos are held out to watch overfitting: runs saved before it (none held out) still share
 # the tables, Table I's "train videos" column saying what each trained on.
 TRAINING_SET = ("video.held_out",)

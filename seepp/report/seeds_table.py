@@ -5,7 +5,7 @@ numbers, their mean and their range, beside the interval the main tables give it
 from __future__ import annotations
 
 from seepp.core.paths import PLANNER_METRICS
-from seepp.report.runs import NAMES, Run, distinct_runs, final_board, headline
+from seepp.report.runs import Run, distinct_runs, final_board, headline
 
 MEASURES = (  # (column, the number of a run): each a percent, None where the run lacks it
     ("final board, judge, letter & color %", lambda run, h: final_board(run.video.get("ocr_vs_plan"), "judge")),
@@ -33,18 +33,18 @@ def _cell(values: list) -> str:
 
 
 def seeds_table(runs: list[Run]) -> str | None:
-    """A row per (model, split, mode) with two or more training draws; None when none has."""
+    """A row per (model, split, mode, variant) with two or more training draws; None when none has."""
     groups: dict[tuple, list[Run]] = {}
     for run in distinct_runs(runs):
-        groups.setdefault(run.key, []).append(run)
+        groups.setdefault((*run.key, run.variant), []).append(run)
     rows = []
-    for (model, split, mode), drawn in groups.items():
+    for (model, split, mode, _), drawn in groups.items():
         if len(drawn) < 2:
             continue
         seeds = ", ".join("the seed" if run.draw is None else str(run.draw) for run in drawn)
         numbers = [(run, headline(run)) for run in drawn]
         cells = [_cell([measure(run, h) for run, h in numbers]) for _, measure in MEASURES]
-        rows.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {seeds} | " + " | ".join(cells) + " |")
+        rows.append(f"| {drawn[0].label} | {split} | {mode} | {seeds} | " + " | ".join(cells) + " |")
     if not rows:
         return None
     header = "| model | split | mode | training seeds | " + " | ".join(name for name, _ in MEASURES) + " |"

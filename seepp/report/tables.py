@@ -80,8 +80,8 @@ def table_one(runs: list[Run]) -> str:
         lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | none | "
                      + " | ".join(cells) + " | n/a |")
     for run in distinct_runs(runs):
-        model, split, mode = run.key
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {_trained_on(run)} | "
+        _, split, mode = run.key
+        lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {_trained_on(run)} | "
                      + " | ".join(_image_cells(run.video["image_vs_truth"])) + " | n/a |")
     for model, row in PAPER_TABLE_I.items():
         lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | 4688 | {row['mse']} | "
@@ -145,15 +145,15 @@ def table_two(runs: list[Run]) -> str:
                      f"{FEED_NAMES['constrained_true_objects']} | "
                      + " | ".join(_judge_cells(run.video["copy_initial"], ceiling, True)) + " |")
     for run in distinct_runs(runs):
-        model, split, mode = run.key
+        _, split, mode = run.key
         told = isinstance(run.video["ocr_vs_plan"].get("per_keyframe"), list)
         ceiling = run.video.get("readers", {}).get("ground_truth_final")
         scores = {**run.video["ocr_vs_plan"], "final_frame_letter": run.video["final_frame_letter"]}
         feed = FEED_NAMES["constrained_true_objects"] if told else "none: told no plan"
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {feed} | "
+        lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {feed} | "
                      + " | ".join(_judge_cells(scores, ceiling, told)) + " |")
         for name, pipeline in run.video.get("pipelines", {}).items():
-            lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
+            lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
                          + " | ".join(_judge_cells(pipeline, ceiling, True)) + " |")
     for model, row in PAPER_TABLE_II.items():
         cells = [_number(row[k], 3) for k in ("color", "letter", "both")]
