@@ -98,8 +98,8 @@ def read_json(read: Callable[[str], bytes | None], path: str) -> dict | None:
 
 
 def distinct_runs(runs: list[Run]) -> list[Run]:
-    """One run per (model, split, mode, training seed): the workspace's where it has one, else an experiment's (made since
-    the ablation was saved), else the saved run's; the first of them in the order given."""
+    """One run per (model, split, mode, training seed, variant): the workspace's where it has one, else an experiment's
+    (made since the ablation was saved), else the saved run's; the first of them in the order given."""
     chosen: dict[tuple, Run] = {}
     for run in runs:
         key = (*run.key, run.draw, run.variant)
@@ -137,10 +137,8 @@ def shared_params(text: bytes | None, model: str | None = None, mode: str | None
     ignored = (VARIED + TRAINING_SET + READERS + (DENSE_OWN if mode == "dense" else ())
                + tuple(key for owner, keys in OWN_PARAMS.items() if owner != model for key in keys))
     for dotted in ignored:
-        *parents, leaf = dotted.split(".")
-        node = params
-        for key in parents:
-            node = node.get(key) if isinstance(node, dict) else None
+        parent, _, leaf = dotted.rpartition(".")
+        node = dotted_get(params, parent) if parent else params
         if isinstance(node, dict):
             node.pop(leaf, None)
     return params
