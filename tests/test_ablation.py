@@ -17,10 +17,28 @@ from .conftest import REPO
 def test_every_model_on_every_split_named_by_both():
     runs = combinations(["csm", "ecsm"], ["random", "unseen"], ["keyframe", "dense"])
     assert [name for name, _ in runs][:3] == ["csm-random", "csm-random-dense", "csm-unseen"] and len(runs) == 8
-    assert runs[1][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=dense", "-S", "render.dense=true"]
-    assert runs[0][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=keyframe"]
+    assert runs[1][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=dense", "-S", "render.dense=true",
+                          "-S", "train_seed=null"]
+    assert runs[0][1] == ["-S", "model=csm", "-S", "split=random", "-S", "video.mode=keyframe", "-S", "train_seed=null"]
+    seeded = combinations(["ecsm_copy"], ["random"], ["keyframe"], [1, 2])
+    assert [(name, arguments[-1]) for name, arguments in seeded] == [("ecsm_copy-random-seed1", "train_seed=1"),
+                                                                     ("ecsm_copy-random-seed2", "train_seed=2")]
     with pytest.raises(SeeppError, match="unknown model gpt4"):
         combinations(["gpt4"], ["random"], ["keyframe"])
+
+
+def test_ecsm_copys_variants_are_runs_of_their_own_setting_what_they_train_without():
+    runs = combinations(["ecsm_copy"], ["unseen"], ["keyframe"], [None], [None, "no_unseen_glyphs", "other_fonts"],
+                        ("F", "J", "Q", "Z"))
+    assert [name for name, _ in runs] == ["ecsm_copy-unseen", "ecsm_copy-unseen-no_unseen_glyphs",
+                                          "ecsm_copy-unseen-other_fonts"]
+    assert runs[0][1][-2:] == ["-S", "train_seed=null"]  # the model as it is sets nothing more
+    assert runs[1][1][-2:] == ["-S", "video.copy.hidden_letters=[F,J,Q,Z]"]  # the workspace's unseen letters
+    assert runs[2][1][-2:] == ["-S", "video.copy.prior_fonts=other"]
+    with pytest.raises(SeeppError, match="--variants are ecsm_copy's"):
+        combinations(["csm", "ecsm_copy"], ["unseen"], ["keyframe"], [None], ["other_fonts"])
+    with pytest.raises(SeeppError, match="unknown variant strict; choose from no_unseen_glyphs, other_fonts"):
+        combinations(["ecsm_copy"], ["unseen"], ["keyframe"], [None], ["strict"])
 
 
 @pytest.mark.slow

@@ -80,8 +80,8 @@ def table_one(runs: list[Run]) -> str:
         lines.append(f"| copy the initial frame (no model) | {split} | keyframe | from {run.name} | none | "
                      + " | ".join(cells) + " | n/a |")
     for run in distinct_runs(runs):
-        model, split, mode = run.key
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {_trained_on(run)} | "
+        _, split, mode = run.key
+        lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {_trained_on(run)} | "
                      + " | ".join(_image_cells(run.video["image_vs_truth"])) + " | n/a |")
     for model, row in PAPER_TABLE_I.items():
         lines.append(f"| {NAMES[model]}, the paper | {PAPER_SPLIT} | keyframe | published | 4688 | {row['mse']} | "
@@ -145,15 +145,15 @@ def table_two(runs: list[Run]) -> str:
                      f"{FEED_NAMES['constrained_true_objects']} | "
                      + " | ".join(_judge_cells(run.video["copy_initial"], ceiling, True)) + " |")
     for run in distinct_runs(runs):
-        model, split, mode = run.key
+        _, split, mode = run.key
         told = isinstance(run.video["ocr_vs_plan"].get("per_keyframe"), list)
         ceiling = run.video.get("readers", {}).get("ground_truth_final")
         scores = {**run.video["ocr_vs_plan"], "final_frame_letter": run.video["final_frame_letter"]}
         feed = FEED_NAMES["constrained_true_objects"] if told else "none: told no plan"
-        lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {feed} | "
+        lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {feed} | "
                      + " | ".join(_judge_cells(scores, ceiling, told)) + " |")
         for name, pipeline in run.video.get("pipelines", {}).items():
-            lines.append(f"| {NAMES.get(model, model)} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
+            lines.append(f"| {run.label} | {split} | {mode} | {run.name} | {FEED_NAMES[name]} | "
                          + " | ".join(_judge_cells(pipeline, ceiling, True)) + " |")
     for model, row in PAPER_TABLE_II.items():
         cells = [_number(row[k], 3) for k in ("color", "letter", "both")]
@@ -209,7 +209,7 @@ TABLE_TWO_NOTE = (
     "come out near 0 % (a check of the judge). The paper's rows: its blind planner, its own OCR.*")
 
 
-def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
+def tables_markdown(runs: list[Run], planners: list[dict], seeds: str | None = None) -> str:
     parts = [
         "# See-PP against the paper",
         "Written by the `report` stage from the evaluated runs at the workspace's params but for model, split "
@@ -255,6 +255,12 @@ def tables_markdown(runs: list[Run], planners: list[dict]) -> str:
               "color; told no plan, letter) the judge read right over its samples, a failed plan's slots wrong; "
               "the mean difference with a 95 % paired-bootstrap interval over test videos (10000 draws) and its "
               "two-sided p; above 0.05 is no significant difference.*"]
+    parts += ["## Across training seeds", seeds or "No model has been trained from more than one draw yet "
+              "(`seepp ablate --train-seeds 1,2` trains each from others).",
+              "*The same model, split and mode trained from each training seed (params.yaml's train_seed: the "
+              "initial weights, the batch order and the augmentation; the data, held-out videos and evaluation "
+              "keep the pipeline's seed), planner and video model alike: each draw's number, then their mean and "
+              "range. The main tables' rows are the pipeline seed's draw, with their intervals over test items.*"]
     if planners:
         parts += ["## The planner", planner_table(planners),
                   "*Spelled in pybullet: each test video's plan executed by the scripted policy on the video's own "
