@@ -321,8 +321,13 @@ def test_a_hidden_letter_keeps_its_read_angle_and_another_fonts_template_still_t
 def test_the_strict_prior_pastes_no_hidden_letter_and_labels_each_paste_with_its_own(ci_video):
     """GlyphPaster without F, J, Q, X, in fonts of other typefaces than the scene's: 160 pastes hold none of
     the four, and each paste's label is the letter its sprite draws (ink where that letter's sprite has it)."""
+    from dataclasses import fields
+
+    from seepp.core.params import CopyParams
     from seepp.video.glyph_prior import PRIOR_FONTS, SCENE_TYPEFACE, SPRITE
 
+    choices = next(f for f in fields(CopyParams) if f.name == "prior_fonts").metadata["choices"]
+    assert set(choices) == set(PRIOR_FONTS)  # params.yaml may name exactly the prior's font sets
     assert not set(PRIOR_FONTS["other"]) & set(SCENE_TYPEFACE)
     hidden = ("F", "J", "Q", "X")
     paster = GlyphPaster(64, PRIOR_FONTS["other"], hidden)

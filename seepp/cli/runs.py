@@ -10,7 +10,8 @@ from seepp.cli.app import app, example, print_table
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
 from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
-from seepp.core.registry import MODELS, SPLITS, VARIANTS
+from seepp.core.registry import MODELS, SPLITS
+from seepp.experiments.ablation import VARIANTS
 
 
 def _dry_run(params: dict, arguments: list[str]) -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 from seepp.core.grammar import COLORS, LETTERS
 from seepp.core.options import as_mapping, coerce, fail, option, options_yaml, parse, read_params_file, top_level
 from seepp.core.paths import PARAMS_FILE
-from seepp.core.registry import ENCODERS, KEYFRAME_ONLY, MODELS, MODES, PRIOR_FONTS, SPLITS
+from seepp.core.registry import ENCODERS, KEYFRAME_ONLY, MODELS, MODES, SPLITS
 
 __all__ = ["Params", "as_mapping", "check_params", "defaults", "load_params", "params_yaml", "read_params_file"]
 
@@ -162,7 +162,7 @@ class CopyParams:
                                                  "(strict zero-shot: the unseen split's F, J, Q, X)", choices=LETTERS)
     prior_fonts: str = option("all", "the glyph prior's fonts: all (the glyph CLIP's, the scene's among them) | "
                                      "other (none of the scene's typeface; the templates in another font)",
-                              choices=PRIOR_FONTS)
+                              choices=("all", "other"))  # seepp.video.glyph_prior.PRIOR_FONTS' keys
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,5 @@ MODELS = {
 }
 KEYFRAME_ONLY = ("ecsm_copy",)  # a keyframe step is one rigid move of one letter; dense frames show the arm
 MODES = ("keyframe", "dense")
-PRIOR_FONTS = ("all", "other")  # ecsm_copy's glyph prior: every font the glyph CLIP saw, or none of the scene's typeface
-# ecsm_copy's strict zero-shot variants (`seepp ablate --variants`): what each trains without, as params
-VARIANTS = {
-    "no_unseen_glyphs": "video.copy.hidden_letters",  # its glyph prior and templates never show data.unseen_letters
-    "other_fonts": "video.copy.prior_fonts",  # its glyph prior never in the scene's typeface (value: other)
-}
 SPLITS = ("random", "unseen")
 ENCODERS = ("clip", "minilm", "onehot")

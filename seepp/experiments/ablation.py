@@ -18,7 +18,7 @@ from pathlib import Path
 from seepp.core.errors import SeeppError
 from seepp.core.files import write_json
 from seepp.core.paths import RUNS_DIR
-from seepp.core.registry import MODELS, MODES, SPLITS, VARIANTS
+from seepp.core.registry import MODELS, MODES, SPLITS
 from seepp.core.tracking import tag_experiment_commit
 from seepp.experiments.workspaces import git_output, run_results
 from seepp.report.headline import HEADLINE_METRICS, headline
@@ -30,6 +30,14 @@ RUN_FILES = ("params.yaml", "dvc.lock", "metrics/video.json", "metrics/video.abo
              "metrics/train.json", "metrics/train.about.json", "metrics/train_loss.json", "metrics/curves/train.json",
              "metrics/planner.json", "metrics/planner.about.json", "metrics/spell.json", "metrics/spell.about.json",
              "metrics/video_per_video.json", "metrics/headline.json", "reports/showcase")
+
+
+# ecsm_copy's strict zero-shot variants (`seepp ablate --variants`): the param each sets. Not in the registry,
+# which every stage imports: a variant is a setting of one model, read by the ablation and the report alone.
+VARIANTS = {
+    "no_unseen_glyphs": "video.copy.hidden_letters",  # its glyph prior and templates never show data.unseen_letters
+    "other_fonts": "video.copy.prior_fonts",  # its glyph prior never in the scene's typeface (value: other)
+}
 
 
 def run_name(model: str, split: str, mode: str, train_seed: int | None = None, variant: str | None = None) -> str:

@@ -110,7 +110,7 @@ def distinct_runs(runs: list[Run]) -> list[Run]:
                                                   -1 if r.draw is None else r.draw))
 
 
-# The label of each param a variant sets (seepp.core.registry.VARIANTS) where it is not the default
+# The label of each param a variant sets (seepp.experiments.ablation.VARIANTS) where it is not the default
 VARIANT_LABELS = {
     "video.copy.hidden_letters": lambda letters: f"no {', '.join(letters)} in its prior" if letters else None,
     "video.copy.prior_fonts": lambda fonts: "its prior in other fonts" if fonts not in (None, "all") else None,
