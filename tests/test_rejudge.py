@@ -160,3 +160,19 @@ def test_a_run_whose_models_are_kept_nowhere_is_refused_and_left_as_it_was(proje
     with pytest.raises(SeeppError, match="models/planner, models/text_encoder, models/video is in neither the DVC cache"):
         rejudge_run(project, "csm-random", lambda line: None)
     assert {p: p.read_bytes() for p in (project / "reports/runs").rglob("*") if p.is_file()} == before
+
+
+def test_the_report_after_an_ablation_is_its_dvc_stage_alone(project):
+    """`seepp ablate` and `seepp rejudge` end with report_stage: dvc.lock records the report's run, and a
+    stale stage upstream (here the judge, its version changed) is not re-run for it."""
+    from seepp.experiments.ablation import report_stage
+
+    (project / "metrics/tables.md").unlink()
+    (project / "judge_version.txt").write_text("v2")
+    before = yaml.safe_load((project / "dvc.lock").read_text())["stages"]
+    report_stage(project, lambda line: None)
+    assert (project / "metrics/tables.md").read_text() == "tables"
+    assert (project / "models/judge/w").read_text() == "judge v1"
+    after = yaml.safe_load((project / "dvc.lock").read_text())["stages"]
+    assert after["judge"] == before["judge"] and "report" in after
+    assert "judge" in dvc("status")  # still stale: only the report ran

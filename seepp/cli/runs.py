@@ -9,7 +9,7 @@ import typer
 from seepp.cli.app import app, example, print_table
 from seepp.core.errors import SeeppError
 from seepp.core.params import load_params
-from seepp.core.paths import FIGURES_DIR, PARAMS_FILE, TABLES
+from seepp.core.paths import PARAMS_FILE
 from seepp.core.registry import MODELS, SPLITS
 from seepp.experiments.ablation import VARIANTS
 
@@ -57,11 +57,10 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
            jobs: int = typer.Option(1, help="experiments run at once, each with its share of the cores for torch"),
            run: bool = typer.Option(True, help="--no-run: only save the finished experiments of these names")):
     """Every model on every split as DVC experiments: queue them, run the queue, save each run's results under
-    reports/runs/, then write the report. The combination the workspace already has is left to `dvc repro`.
+    reports/runs/, then run the report stage. The combination the workspace already has is left to `dvc repro`.
     With --profile, all of it happens in the profile's workspace (as `seepp repro --profile`)."""
     from seepp.experiments import profiles
-    from seepp.experiments.ablation import combinations, run_name, run_queue, save_runs
-    from seepp.report.report import write_report
+    from seepp.experiments.ablation import combinations, report_stage, run_name, run_queue, save_runs
 
     profile_arguments = profiles.set_arguments(profile) if profile is not None else []  # a bad name: refused first
     if profile is not None:
@@ -85,8 +84,7 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
     if run:
         run_queue(Path.cwd(), runs, profile_arguments, jobs, typer.echo)
     failed = save_runs(Path.cwd(), [name for name, _ in runs], typer.echo)
-    found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
-    typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
+    report_stage(Path.cwd(), typer.echo)
     if failed:
         raise SeeppError(f"experiments that did not finish: {', '.join(failed)} (`dvc queue logs NAME` says why)")
 
@@ -96,11 +94,11 @@ def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comm
 def rejudge(runs: str = typer.Option(None, help="saved runs (reports/runs/NAME), comma-separated; default: all")):
     """Each run `seepp ablate` saved, read again by this clone's readers (the judge, the OCR): its own models
     (from the DVC cache or remote/) in a scratch workspace with this clone's code, data and readers, where
-    `evaluate` and `spell` alone run again; then the report. A run whose models are kept nowhere is refused
-    (`seepp ablate` retrains it)."""
+    `evaluate` and `spell` alone run again; then the report stage. A run whose models are kept nowhere is
+    refused (`seepp ablate` retrains it)."""
     from seepp.core.paths import RUNS_DIR
+    from seepp.experiments.ablation import report_stage
     from seepp.experiments.rejudge import rejudge_run
-    from seepp.report.report import write_report
 
     saved = sorted(p.name for p in (Path.cwd() / RUNS_DIR).glob("*") if (p / "dvc.lock").is_file())
     names = runs.split(",") if runs else saved
@@ -110,8 +108,7 @@ def rejudge(runs: str = typer.Option(None, help="saved runs (reports/runs/NAME),
     for name in names:
         rejudge_run(Path.cwd(), name, lambda line: typer.echo(line, err=True))
         typer.echo(f"{RUNS_DIR / name}: read again by this clone's readers")
-    found = write_report(Path.cwd(), TABLES, FIGURES_DIR)
-    typer.echo(f"{TABLES}: {len(found)} evaluated run(s)")
+    report_stage(Path.cwd(), typer.echo)
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True},

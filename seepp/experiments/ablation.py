@@ -3,7 +3,7 @@
 `seepp ablate` queues one experiment per combination (`dvc exp run --queue -n NAME -S
 model=... -S split=...`), runs the queue, saves each finished experiment's git-tracked
 results under reports/runs/NAME/ (the report reads them there, so a fresh clone, which has
-no experiment refs, still has every row), then writes the report.
+no experiment refs, still has every row), then runs the report stage.
 """
 
 from __future__ import annotations
@@ -132,6 +132,16 @@ def run_queue(root: Path, runs: list[tuple[str, list[str]]], profile_arguments: 
     echo("$ " + " ".join(command))
     # the queue's workers inherit this environment: failures are the experiments missing afterwards
     subprocess.call(command, cwd=root, env={**dvc_environment(), **thread_share(jobs)})
+
+
+def report_stage(root: Path, echo) -> None:
+    """The report as its DVC stage and that stage alone (`dvc repro --single-item report`), so dvc.lock says
+    what it read: runs saved since add rows without changing a dependency, and a stale upstream stage is
+    not re-run for it."""
+    command = ["dvc", "repro", "--single-item", "report"]
+    echo("$ " + " ".join(command))
+    if subprocess.call(command, cwd=root, env=dvc_environment()):
+        raise SeeppError("the report stage failed (its output above says why)")
 
 
 def thread_share(jobs: int) -> dict:
