@@ -256,11 +256,11 @@ def test_the_docs_table_is_the_committed_runs():
     assert table in (REPO / "docs" / "robustness.md").read_text()
 
 
-@pytest.mark.parametrize("fix, suite_after", [("planner", "ocr_suite_before.json"), ("ocr", None)])
+@pytest.mark.parametrize("fix, suite_after", [("planner", "ocr_suite_before.json"), ("ocr", "ocr_suite_after.json")])
 def test_the_docs_before_after_tables_are_the_committed_runs(fix, suite_after):
     """docs/robustness.md's before/after tables pair the committed runs scene by scene, never retyped: on the
     tuning seeds, where a fix was chosen, and on the suite's, where it is reported (against the run that
-    followed it: the next fix's run before, or the committed metrics/robustness.json for the last)."""
+    followed it: the next fix's run before, or the committed run of its day)."""
     from seepp.experiments.robustness_compare import before_after, markdown_lines
 
     fixes, docs = REPO / "reports" / "robustness_fixes", (REPO / "docs" / "robustness.md").read_text()
@@ -269,10 +269,19 @@ def test_the_docs_before_after_tables_are_the_committed_runs(fix, suite_after):
     assert compared == tuning["before_after"] and tuning["options"]["seeds"] == "tuning"
     assert "\n".join(markdown_lines(compared)) in docs
     before = json.loads((fixes / f"{fix}_suite_before.json").read_text())
-    after = read_metrics(fixes / suite_after if suite_after else REPO / "metrics" / "robustness.json")
-    compared = before_after(before, after)  # per_scene: in the committed metrics' sidecar
+    compared = before_after(before, json.loads((fixes / suite_after).read_text()))
     assert set(compared) == {"control", *(f"{a}-{s}" for a in AXES for s in ("mild", "strong"))}
     assert "\n".join(markdown_lines(compared)) in docs
+
+
+def test_the_docs_table_of_another_draw_pairs_the_last_fixs_run_with_the_committed_one():
+    """docs/robustness.md's "Another draw of ecsm_copy": the OCR fix's run against the committed
+    metrics/robustness.json (its per_scene outcomes in the sidecar), scene by scene, never retyped."""
+    from seepp.experiments.robustness_compare import before_after, markdown_lines
+
+    before = json.loads((REPO / "reports" / "robustness_fixes" / "ocr_suite_after.json").read_text())
+    compared = before_after(before, read_metrics(REPO / "metrics" / "robustness.json"))
+    assert "\n".join(markdown_lines(compared)) in (REPO / "docs" / "robustness.md").read_text()
 
 
 def test_render_condition_writes_manifest_shaped_rows(default_params):
