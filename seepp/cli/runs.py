@@ -44,7 +44,7 @@ def _enter_profile_workspace(profile: str, workspace: Path | None) -> None:
 @app.command(short_help="Every model on every split, as DVC experiments.",
              epilog=example("seepp ablate --models csm,ecsm --splits random",
                             "seepp ablate --models ecsm_copy,ecsm --splits random --train-seeds 1,2",
-                            "seepp ablate --models ecsm_copy --splits unseen --variants no_unseen_glyphs,other_fonts"))
+                            "seepp ablate --models ecsm_copy --splits unseen --variants other_fonts"))
 def ablate(models: str = typer.Option(",".join(MODELS), help="video models, comma-separated"),
            splits: str = typer.Option(",".join(SPLITS), help="splits, comma-separated"),
            modes: str = typer.Option("keyframe", help="keyframe and/or dense, comma-separated"),
